@@ -1,0 +1,450 @@
+//! The run configuration: a TOML file in the paper's units (mm, kPa, kPa·s, kPa/mm, kPa·mm,
+//! mm/min, %), its validation, and the one conversion to SI ([`ModelParams`]).
+//!
+//! Every field name carries its unit. Conversion happens once, in [`Config::to_params`]; the
+//! engine never sees a millimetre.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::model::params::{
+    BondCompression, BurgersParams, ElasticParams, FractureParams, LoadingParams, MasticSteelLaw,
+    MixedMode, ModelParams, NumericsParams, SpecimenParams, StiffnessReading,
+};
+
+/// An error in a configuration file, naming the file, the field and the problem.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read config {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("config {path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("config {path}: field `{field}`: {problem}")]
+    Invalid {
+        path: PathBuf,
+        field: String,
+        problem: String,
+    },
+}
+
+/// The whole configuration, as written in a `configs/*.toml` file.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Mixture designation, e.g. "MDC-19".
+    pub mixture: String,
+    /// Default seed; `--seed` overrides it.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    pub specimen: SpecimenConfig,
+    pub gradation: GradationConfig,
+    pub binder: BinderConfig,
+    pub burgers: BurgersConfig,
+    pub fracture: FractureConfig,
+    pub aggregate: SolidConfig,
+    pub steel: SolidConfig,
+    pub loading: LoadingConfig,
+    #[serde(default)]
+    pub model: ModelOptions,
+    #[serde(default)]
+    pub output: OutputConfig,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SpecimenConfig {
+    pub diameter_mm: f64,
+    pub thickness_mm: f64,
+    pub disc_diameter_mm: f64,
+    /// Air voids as a percentage of the specimen area, removed from the mastic.
+    pub air_voids_pct: f64,
+    /// Smallest particle size (mm) modelled as aggregate; finer material is part of the mastic.
+    pub aggregate_min_size_mm: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct GradationConfig {
+    /// Sieve openings (mm), largest first.
+    pub sieves_mm: Vec<f64>,
+    /// Percentage passing each sieve (same order).
+    pub passing_pct: Vec<f64>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BinderConfig {
+    pub density_kg_m3: f64,
+    /// Penetration at 25 °C (0.1 mm); informative, not used by the mechanics.
+    pub penetration_dmm: f64,
+    /// Asphalt content by weight of the mixture (%).
+    pub content_pct_by_weight: f64,
+}
+
+/// The mastic's Burgers parameters (Table II).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BurgersConfig {
+    /// Maxwell spring modulus (kPa).
+    pub e1_kpa: f64,
+    /// Maxwell dashpot viscosity (kPa·s).
+    pub eta1_kpa_s: f64,
+    /// Kelvin spring modulus (kPa).
+    pub e2_kpa: f64,
+    /// Kelvin dashpot viscosity (kPa·s).
+    pub eta2_kpa_s: f64,
+}
+
+/// Bilinear cohesive law of mastic–mastic and mastic–aggregate bonds (Table II).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FractureConfig {
+    pub sn_max_kpa: f64,
+    pub kn0_kpa_per_mm: f64,
+    pub gn_kpa_mm: f64,
+    pub ss_max_kpa: f64,
+    pub ks0_kpa_per_mm: f64,
+    pub gs_kpa_mm: f64,
+}
+
+/// An elastic solid (aggregate or steel).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SolidConfig {
+    pub youngs_modulus_gpa: f64,
+    pub poisson_ratio: f64,
+    pub density_kg_m3: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LoadingConfig {
+    /// Strip speed (mm/min); the top strip moves, the bottom one is fixed.
+    pub rate_mm_per_min: f64,
+    pub strip_width_mm: f64,
+    /// Safety stop: the run ends once the top strip has travelled this far (mm).
+    #[serde(default = "default_max_travel")]
+    pub max_travel_mm: f64,
+}
+
+fn default_max_travel() -> f64 {
+    20.0
+}
+
+/// Choices the paper leaves open (see docs/model.md).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelOptions {
+    pub stiffness_reading: StiffnessReading,
+    pub mixed_mode: MixedMode,
+    pub bond_compression: BondCompression,
+    pub mastic_steel_contact: MasticSteelLaw,
+    /// Bond cross-section = factor × disc diameter × thickness.
+    pub bond_area_factor: f64,
+    pub friction_coefficient: f64,
+    /// Viscous damping ratio of each contact's dashpot (fraction of critical).
+    pub contact_damping_ratio: f64,
+    /// Cundall local (non-viscous) damping coefficient, 0 ≤ α < 1.
+    pub local_damping: f64,
+    /// Time step = safety × the stability estimate.
+    pub time_step_safety: f64,
+    /// Density scaling factor (1 = none).
+    pub mass_scale: f64,
+}
+
+impl Default for ModelOptions {
+    fn default() -> Self {
+        ModelOptions {
+            stiffness_reading: StiffnessReading::Modulus,
+            mixed_mode: MixedMode::Coupled,
+            bond_compression: BondCompression::Full,
+            mastic_steel_contact: MasticSteelLaw::Hertz,
+            bond_area_factor: 1.0,
+            friction_coefficient: 0.5,
+            contact_damping_ratio: 0.1,
+            local_damping: 0.0,
+            time_step_safety: 0.5,
+            mass_scale: 1.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputConfig {
+    /// A history row is recorded each time the top strip has moved this much (mm).
+    pub record_every_mm: f64,
+    /// Record a frame (positions and bond damage) every N history rows; 0 = no frames.
+    pub frame_every_records: u32,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        OutputConfig {
+            record_every_mm: 0.005,
+            frame_every_records: 0,
+        }
+    }
+}
+
+const MM: f64 = 1e-3;
+const KPA: f64 = 1e3;
+
+impl Config {
+    /// Reads, parses and validates a config file.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Config::from_toml(&text, path)
+    }
+
+    /// Parses and validates config text; `path` is only used in error messages.
+    pub fn from_toml(text: &str, path: &Path) -> Result<Config, ConfigError> {
+        let config: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        config.validate(path)?;
+        Ok(config)
+    }
+
+    /// The config as canonical TOML (what a run folder stores).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a Config always serialises to TOML")
+    }
+
+    /// A short, stable hash of the canonical config (hex).
+    pub fn hash(&self) -> String {
+        blake3::hash(self.to_toml().as_bytes()).to_hex()[..16].to_string()
+    }
+
+    fn validate(&self, path: &Path) -> Result<(), ConfigError> {
+        let invalid = |field: &str, problem: String| ConfigError::Invalid {
+            path: path.to_path_buf(),
+            field: field.to_string(),
+            problem,
+        };
+        let positive = |field: &str, value: f64| {
+            if value.is_finite() && value > 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(field, format!("must be positive, got {value}")))
+            }
+        };
+        let s = &self.specimen;
+        positive("specimen.diameter_mm", s.diameter_mm)?;
+        positive("specimen.thickness_mm", s.thickness_mm)?;
+        positive("specimen.disc_diameter_mm", s.disc_diameter_mm)?;
+        positive("specimen.aggregate_min_size_mm", s.aggregate_min_size_mm)?;
+        if !(0.0..100.0).contains(&s.air_voids_pct) {
+            return Err(invalid(
+                "specimen.air_voids_pct",
+                format!("must be in [0, 100), got {}", s.air_voids_pct),
+            ));
+        }
+        if s.disc_diameter_mm * 3.0 > s.diameter_mm {
+            return Err(invalid(
+                "specimen.disc_diameter_mm",
+                format!(
+                    "a {} mm disc leaves no specimen of {} mm diameter",
+                    s.disc_diameter_mm, s.diameter_mm
+                ),
+            ));
+        }
+        let g = &self.gradation;
+        if g.sieves_mm.is_empty() || g.sieves_mm.len() != g.passing_pct.len() {
+            return Err(invalid(
+                "gradation",
+                format!(
+                    "sieves_mm ({}) and passing_pct ({}) must be non-empty and of equal length",
+                    g.sieves_mm.len(),
+                    g.passing_pct.len()
+                ),
+            ));
+        }
+        for (k, (&size, &pass)) in g.sieves_mm.iter().zip(&g.passing_pct).enumerate() {
+            positive(&format!("gradation.sieves_mm[{k}]"), size)?;
+            if !(0.0..=100.0).contains(&pass) {
+                return Err(invalid(
+                    &format!("gradation.passing_pct[{k}]"),
+                    format!("must be in [0, 100], got {pass}"),
+                ));
+            }
+            if k > 0 && (size >= g.sieves_mm[k - 1] || pass > g.passing_pct[k - 1]) {
+                return Err(invalid(
+                    &format!("gradation[{k}]"),
+                    "gradation not monotone: sieves must decrease and passing must not increase"
+                        .to_string(),
+                ));
+            }
+        }
+        if g.passing_pct[0] < 100.0 {
+            return Err(invalid(
+                "gradation.passing_pct[0]",
+                "the largest sieve must pass 100 %".to_string(),
+            ));
+        }
+        let b = &self.binder;
+        positive("binder.density_kg_m3", b.density_kg_m3)?;
+        positive("binder.penetration_dmm", b.penetration_dmm)?;
+        if !(b.content_pct_by_weight > 0.0 && b.content_pct_by_weight < 100.0) {
+            return Err(invalid(
+                "binder.content_pct_by_weight",
+                format!("must be in (0, 100), got {}", b.content_pct_by_weight),
+            ));
+        }
+        let v = &self.burgers;
+        positive("burgers.e1_kpa", v.e1_kpa)?;
+        positive("burgers.eta1_kpa_s", v.eta1_kpa_s)?;
+        positive("burgers.e2_kpa", v.e2_kpa)?;
+        positive("burgers.eta2_kpa_s", v.eta2_kpa_s)?;
+        let f = &self.fracture;
+        positive("fracture.sn_max_kpa", f.sn_max_kpa)?;
+        positive("fracture.kn0_kpa_per_mm", f.kn0_kpa_per_mm)?;
+        positive("fracture.gn_kpa_mm", f.gn_kpa_mm)?;
+        positive("fracture.ss_max_kpa", f.ss_max_kpa)?;
+        positive("fracture.ks0_kpa_per_mm", f.ks0_kpa_per_mm)?;
+        positive("fracture.gs_kpa_mm", f.gs_kpa_mm)?;
+        // The bilinear law needs the final opening 2G/S beyond the onset opening S/K0.
+        if 2.0 * f.gn_kpa_mm / f.sn_max_kpa <= f.sn_max_kpa / f.kn0_kpa_per_mm {
+            return Err(invalid(
+                "fracture.gn_kpa_mm",
+                "too small: the bilinear law needs Kn0 > Snmax^2 / (2 Gn)".to_string(),
+            ));
+        }
+        if 2.0 * f.gs_kpa_mm / f.ss_max_kpa <= f.ss_max_kpa / f.ks0_kpa_per_mm {
+            return Err(invalid(
+                "fracture.gs_kpa_mm",
+                "too small: the bilinear law needs Ks0 > Ssmax^2 / (2 Gs)".to_string(),
+            ));
+        }
+        for (name, solid) in [("aggregate", &self.aggregate), ("steel", &self.steel)] {
+            positive(
+                &format!("{name}.youngs_modulus_gpa"),
+                solid.youngs_modulus_gpa,
+            )?;
+            positive(&format!("{name}.density_kg_m3"), solid.density_kg_m3)?;
+            if !(0.0..0.5).contains(&solid.poisson_ratio) {
+                return Err(invalid(
+                    &format!("{name}.poisson_ratio"),
+                    format!("must be in [0, 0.5), got {}", solid.poisson_ratio),
+                ));
+            }
+        }
+        let l = &self.loading;
+        positive("loading.rate_mm_per_min", l.rate_mm_per_min)?;
+        positive("loading.strip_width_mm", l.strip_width_mm)?;
+        positive("loading.max_travel_mm", l.max_travel_mm)?;
+        if l.strip_width_mm >= s.diameter_mm {
+            return Err(invalid(
+                "loading.strip_width_mm",
+                "must be narrower than the specimen".to_string(),
+            ));
+        }
+        let m = &self.model;
+        positive("model.bond_area_factor", m.bond_area_factor)?;
+        positive("model.time_step_safety", m.time_step_safety)?;
+        positive("model.mass_scale", m.mass_scale)?;
+        if !(m.friction_coefficient >= 0.0 && m.friction_coefficient.is_finite()) {
+            return Err(invalid(
+                "model.friction_coefficient",
+                "must be zero or positive".to_string(),
+            ));
+        }
+        if !(m.contact_damping_ratio >= 0.0 && m.contact_damping_ratio < 1.0) {
+            return Err(invalid(
+                "model.contact_damping_ratio",
+                "must be in [0, 1)".to_string(),
+            ));
+        }
+        if !(m.local_damping >= 0.0 && m.local_damping < 1.0) {
+            return Err(invalid(
+                "model.local_damping",
+                "must be in [0, 1)".to_string(),
+            ));
+        }
+        if m.time_step_safety > 1.0 {
+            return Err(invalid(
+                "model.time_step_safety",
+                "must not exceed 1 (the stability limit)".to_string(),
+            ));
+        }
+        positive("output.record_every_mm", self.output.record_every_mm)?;
+        Ok(())
+    }
+
+    /// Converts to SI, once. Assumes a validated config.
+    pub fn to_params(&self) -> ModelParams {
+        let s = &self.specimen;
+        let b = &self.binder;
+        let solid = |c: &SolidConfig| ElasticParams {
+            youngs_pa: c.youngs_modulus_gpa * 1e9,
+            poisson: c.poisson_ratio,
+            density_kg_m3: c.density_kg_m3,
+        };
+        ModelParams {
+            mixture: self.mixture.clone(),
+            specimen: SpecimenParams {
+                diameter_m: s.diameter_mm * MM,
+                thickness_m: s.thickness_mm * MM,
+                disc_diameter_m: s.disc_diameter_mm * MM,
+                air_voids: s.air_voids_pct / 100.0,
+                aggregate_min_size_m: s.aggregate_min_size_mm * MM,
+                sieves_m: self.gradation.sieves_mm.iter().map(|d| d * MM).collect(),
+                passing: self
+                    .gradation
+                    .passing_pct
+                    .iter()
+                    .map(|p| p / 100.0)
+                    .collect(),
+                binder_density_kg_m3: b.density_kg_m3,
+                binder_content: b.content_pct_by_weight / 100.0,
+            },
+            burgers: BurgersParams {
+                e1_pa: self.burgers.e1_kpa * KPA,
+                eta1_pa_s: self.burgers.eta1_kpa_s * KPA,
+                e2_pa: self.burgers.e2_kpa * KPA,
+                eta2_pa_s: self.burgers.eta2_kpa_s * KPA,
+            },
+            fracture: FractureParams {
+                sn_max_pa: self.fracture.sn_max_kpa * KPA,
+                kn0_pa_per_m: self.fracture.kn0_kpa_per_mm * KPA / MM,
+                gn_j_per_m2: self.fracture.gn_kpa_mm * KPA * MM,
+                ss_max_pa: self.fracture.ss_max_kpa * KPA,
+                ks0_pa_per_m: self.fracture.ks0_kpa_per_mm * KPA / MM,
+                gs_j_per_m2: self.fracture.gs_kpa_mm * KPA * MM,
+            },
+            aggregate: solid(&self.aggregate),
+            steel: solid(&self.steel),
+            loading: LoadingParams {
+                rate_m_per_s: self.loading.rate_mm_per_min * MM / 60.0,
+                strip_width_m: self.loading.strip_width_mm * MM,
+                max_travel_m: self.loading.max_travel_mm * MM,
+                record_every_m: self.output.record_every_mm * MM,
+                frame_every_records: self.output.frame_every_records,
+            },
+            numerics: NumericsParams {
+                stiffness_reading: self.model.stiffness_reading,
+                mixed_mode: self.model.mixed_mode,
+                bond_compression: self.model.bond_compression,
+                mastic_steel_law: self.model.mastic_steel_contact,
+                bond_area_factor: self.model.bond_area_factor,
+                friction: self.model.friction_coefficient,
+                contact_damping_ratio: self.model.contact_damping_ratio,
+                local_damping: self.model.local_damping,
+                time_step_safety: self.model.time_step_safety,
+                mass_scale: self.model.mass_scale,
+            },
+        }
+    }
+}

@@ -1,0 +1,48 @@
+//! The `itsdem` command line: parsing and dispatch only.
+
+use clap::{Parser, Subcommand};
+
+use itsdem::simulate::{simulate, SimulateArgs};
+
+#[derive(Parser)]
+#[command(
+    name = "itsdem",
+    version,
+    about = "DEM simulation of the indirect tensile strength test of asphalt mixtures"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run one test in the foreground and write history.csv and summary.json.
+    Simulate(SimulateArgs),
+}
+
+fn init_threads(threads: Option<usize>) -> anyhow::Result<()> {
+    if let Some(n) = threads {
+        if n == 0 {
+            anyhow::bail!("--threads must be at least 1");
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()?;
+    }
+    Ok(())
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate(args) => init_threads(args.threads).and_then(|_| simulate(args)),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

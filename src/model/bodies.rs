@@ -1,0 +1,90 @@
+//! Rigid bodies and their velocity-Verlet integration (paper eqs. 4–11).
+//!
+//! Every free mastic disc is a body of its own; each coarse aggregate particle is one rigid
+//! body made of the discs it covers (a clump), so the aggregate's stiffness never limits the
+//! time step; each loading strip is a kinematic body moving at a prescribed velocity.
+//!
+//! One step: `v ← v + ½ a Δt`, `x ← x + v Δt` (the same for spin and angle), forces at the new
+//! positions, then `v ← v + ½ a Δt` with the new accelerations.
+
+use glam::DVec2;
+use serde::{Deserialize, Serialize};
+
+/// The moving state of one body.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct BodyState {
+    pub position: DVec2,
+    pub velocity: DVec2,
+    pub angle: f64,
+    pub spin: f64,
+    pub acceleration: DVec2,
+    pub angular_acceleration: f64,
+    /// (cos θ, sin θ) of the present angle.
+    pub rotation: DVec2,
+}
+
+impl BodyState {
+    /// First half kick and drift; kinematic bodies (zero acceleration) just drift.
+    #[inline]
+    pub fn kick_drift(&mut self, dt: f64, rotates: bool) {
+        self.velocity += 0.5 * dt * self.acceleration;
+        self.spin += 0.5 * dt * self.angular_acceleration;
+        self.position += dt * self.velocity;
+        self.angle += dt * self.spin;
+        if rotates {
+            self.rotation = DVec2::from_angle(self.angle);
+        }
+    }
+
+    /// Second half kick with the accelerations of the new forces.
+    #[inline]
+    pub fn kick(&mut self, dt: f64) {
+        self.velocity += 0.5 * dt * self.acceleration;
+        self.spin += 0.5 * dt * self.angular_acceleration;
+    }
+}
+
+/// The constant properties of one body.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct BodyProperties {
+    /// Scaled mass and moment of inertia (kg, kg·m²).
+    pub mass: f64,
+    pub inertia: f64,
+    /// Zero for kinematic bodies (the strips).
+    pub inv_mass: f64,
+    pub inv_inertia: f64,
+    /// More than one disc: member positions depend on the angle.
+    pub is_clump: bool,
+}
+
+impl BodyProperties {
+    pub fn is_kinematic(&self) -> bool {
+        self.inv_mass == 0.0
+    }
+}
+
+/// Kinetic energy (J), translation plus rotation, of the dynamic bodies.
+pub fn kinetic_energy(states: &[BodyState], props: &[BodyProperties]) -> f64 {
+    states
+        .iter()
+        .zip(props)
+        .filter(|(_, p)| !p.is_kinematic())
+        .map(|(s, p)| {
+            0.5 * p.mass * s.velocity.length_squared() + 0.5 * p.inertia * s.spin * s.spin
+        })
+        .sum()
+}
+
+/// Cundall's local damping: each component of the resultant is reduced by `α |F|` against
+/// the velocity.
+#[inline]
+pub fn local_damping(force: DVec2, velocity: DVec2, alpha: f64) -> DVec2 {
+    let damp = |f: f64, v: f64| {
+        if v == 0.0 {
+            f
+        } else {
+            f - alpha * f.abs() * v.signum()
+        }
+    };
+    DVec2::new(damp(force.x, velocity.x), damp(force.y, velocity.y))
+}

@@ -1,0 +1,173 @@
+//! Burgers viscoelastic element: a Maxwell element (spring `K_m`, dashpot `C_m`) in series with
+//! a Kelvin element (spring `K_k` parallel to dashpot `C_k`), for one direction of a contact.
+//!
+//! With `f` the element force (N) and `u` its elongation (m), the parts add up as
+//! `u = f/K_m + u_mC + u_k`, with `du_mC/dt = f/C_m` and `f = K_k u_k + C_k du_k/dt`.
+//! Under a constant force `F` it creeps as
+//! `u(t) = F [1/K_m + t/C_m + (1 − exp(−K_k t / C_k)) / K_k]`.
+//!
+//! The update applies the trapezoidal (Crank–Nicolson) rule to each dashpot, which is
+//! unconditionally stable for any time step and dissipates exactly
+//! `Δt (f + f')² / (4 C_m) + C_k Δu_k² / Δt` per step.
+
+use serde::{Deserialize, Serialize};
+
+/// Element constants (SI) and the step coefficients that depend on them and on Δt.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BurgersElement {
+    /// Maxwell spring (N/m).
+    pub k_m: f64,
+    /// Maxwell dashpot (N·s/m).
+    pub c_m: f64,
+    /// Kelvin spring (N/m).
+    pub k_k: f64,
+    /// Kelvin dashpot (N·s/m).
+    pub c_k: f64,
+    dt: f64,
+    inv_c: f64,
+    b_over_a_minus_one: f64,
+    d: f64,
+    b_over_a: f64,
+    h_over_a: f64,
+}
+
+/// The history of one Burgers element: its force and the Kelvin elongation.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct BurgersState {
+    /// Element force (N), positive when the element is stretched.
+    pub force: f64,
+    /// Kelvin elongation `u_k` (m).
+    pub kelvin: f64,
+}
+
+impl BurgersElement {
+    pub fn new(k_m: f64, c_m: f64, k_k: f64, c_k: f64, dt: f64) -> Self {
+        let h = dt / (2.0 * c_k);
+        let a = 1.0 + k_k * h;
+        let b = 1.0 - k_k * h;
+        let c = h / a + 1.0 / k_m + dt / (2.0 * c_m);
+        let d = h / a - 1.0 / k_m + dt / (2.0 * c_m);
+        BurgersElement {
+            k_m,
+            c_m,
+            k_k,
+            c_k,
+            dt,
+            inv_c: 1.0 / c,
+            b_over_a_minus_one: b / a - 1.0,
+            d,
+            b_over_a: b / a,
+            h_over_a: h / a,
+        }
+    }
+
+    /// The same element scaled by `factor` (all springs and dashpots).
+    pub fn scaled(&self, factor: f64) -> Self {
+        BurgersElement::new(
+            self.k_m * factor,
+            self.c_m * factor,
+            self.k_k * factor,
+            self.c_k * factor,
+            self.dt,
+        )
+    }
+
+    /// Tangent stiffness of one step (N/m): the force change per unit elongation increment.
+    pub fn step_stiffness(&self) -> f64 {
+        self.inv_c
+    }
+
+    /// Advances the element by an elongation increment `du` (m); returns the energy (J)
+    /// dissipated in its two dashpots during the step.
+    #[inline]
+    pub fn advance(&self, state: &mut BurgersState, du: f64) -> f64 {
+        let f0 = state.force;
+        let uk0 = state.kelvin;
+        let f1 = (du - self.b_over_a_minus_one * uk0 - self.d * f0) * self.inv_c;
+        let uk1 = self.b_over_a * uk0 + self.h_over_a * (f1 + f0);
+        state.force = f1;
+        state.kelvin = uk1;
+        let duk = uk1 - uk0;
+        let sum = f1 + f0;
+        self.dt * sum * sum / (4.0 * self.c_m) + self.c_k * duk * duk / self.dt
+    }
+
+    /// Elastic energy stored in the two springs (J).
+    #[inline]
+    pub fn stored_energy(&self, state: &BurgersState) -> f64 {
+        0.5 * state.force * state.force / self.k_m + 0.5 * self.k_k * state.kelvin * state.kelvin
+    }
+
+    /// Creep compliance `J(t)` (m/N): elongation per unit constant force after time `t`.
+    pub fn creep_compliance(&self, t: f64) -> f64 {
+        1.0 / self.k_m + t / self.c_m + (1.0 - (-self.k_k * t / self.c_k).exp()) / self.k_k
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Drives the element so that its force stays at `force`: each step solves for the
+    /// elongation increment that keeps the force constant (the update is linear in `du`).
+    fn creep(element: &BurgersElement, force: f64, steps: usize) -> (f64, f64) {
+        let mut state = BurgersState::default();
+        let mut u = 0.0;
+        let mut dissipated = 0.0;
+        for _ in 0..steps {
+            let du = force / element.inv_c
+                + element.b_over_a_minus_one * state.kelvin
+                + element.d * state.force;
+            dissipated += element.advance(&mut state, du);
+            u += du;
+        }
+        (u, dissipated)
+    }
+
+    #[test]
+    fn constant_force_follows_the_burgers_creep_curve() {
+        let dt = 1e-5;
+        let e = BurgersElement::new(3e5, 800.0, 4e4, 25.0, dt);
+        let force = 1.0;
+        for &steps in &[10usize, 100, 1000, 10_000] {
+            let (u, _) = creep(&e, force, steps);
+            let t = steps as f64 * dt;
+            let exact = force * e.creep_compliance(t);
+            assert!(
+                ((u - exact) / exact).abs() < 2e-3,
+                "t = {t}: {u} vs {exact}"
+            );
+        }
+    }
+
+    #[test]
+    fn dissipation_closes_the_work_balance() {
+        let dt = 1e-5;
+        let e = BurgersElement::new(3e5, 800.0, 4e4, 25.0, dt);
+        let mut state = BurgersState::default();
+        let (mut work, mut dissipated) = (0.0, 0.0);
+        for k in 0..5000 {
+            let du = 1e-9 * (k as f64 * 0.01).sin();
+            let f0 = state.force;
+            dissipated += e.advance(&mut state, du);
+            work += 0.5 * (f0 + state.force) * du;
+        }
+        let stored = e.stored_energy(&state);
+        assert!(dissipated > 0.0);
+        assert!((work - stored - dissipated).abs() < 1e-9 * work.abs().max(1e-30) + 1e-20);
+    }
+
+    #[test]
+    fn step_elongation_relaxes_towards_zero_force() {
+        let dt = 1e-5;
+        let e = BurgersElement::new(3e5, 800.0, 4e4, 25.0, dt);
+        let mut state = BurgersState::default();
+        e.advance(&mut state, 1e-6);
+        let f0 = state.force;
+        assert!(f0 > 0.0 && f0 < 3e5 * 1e-6);
+        for _ in 0..100_000 {
+            e.advance(&mut state, 0.0);
+        }
+        assert!(state.force.abs() < 1e-3 * f0);
+    }
+}

@@ -1,0 +1,265 @@
+//! Bilinear cohesive bond with scalar damage (paper eqs. 12–16).
+//!
+//! For one mode with stiffness `k` (N/m), onset opening `δ₀ = F_max / k` and final opening
+//! `δ_c = 2 G A / F_max` (m), the damage after a largest opening `κ` is
+//! `D = δ_c (κ − δ₀) / (κ (δ_c − δ₀))` for `δ₀ < κ < δ_c` (0 below, 1 beyond), never
+//! decreasing, and the force is `F = (1 − D) k δ`. The envelope rises linearly to `F_max` at
+//! `δ₀`, falls linearly to zero at `δ_c`, encloses `G A` (J) and unloads along the secant to
+//! the origin.
+//!
+//! Mixed mode ([`MixedMode::Coupled`]): with `a_n = ⟨δ_n⟩/δ_n0` and `a_s = |δ_s|/δ_s0`, the
+//! driver is `λ = √(a_n² + a_s²)` (quadratic onset: `(F_n/F_n,max)² + (F_s/F_s,max)² = 1`), its
+//! final value interpolates the pure modes by the mix, `λ_c = (a_n² λ_cn + a_s² λ_cs)/λ²`, and one
+//! `D` multiplies both forces. In pure modes this is exactly the single-mode law.
+//! [`MixedMode::Independent`] keeps a damage per mode and breaks the bond when either is 1.
+//!
+//! Damage dissipates `½ ΔD (k_n ⟨δ_n⟩² + k_s δ_s²)` (J) at the current opening: the release of
+//! the secant energy `½ (1 − D) k δ²`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::model::params::{BondCompression, MixedMode};
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CohesiveLaw {
+    /// Normal stiffness (N/m).
+    pub k_n: f64,
+    /// Shear stiffness (N/m).
+    pub k_s: f64,
+    /// Normal onset and final openings (m).
+    pub dn0: f64,
+    pub dnc: f64,
+    /// Shear onset and final slips (m).
+    pub ds0: f64,
+    pub dsc: f64,
+    pub mixed_mode: MixedMode,
+    pub compression: BondCompression,
+}
+
+/// Damage history of one bond.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct BondDamage {
+    /// Largest normalised opening reached (coupled) or largest normal opening ratio.
+    pub kappa_n: f64,
+    /// Largest shear slip ratio (independent mode only).
+    pub kappa_s: f64,
+    pub damage_n: f64,
+    pub damage_s: f64,
+}
+
+impl BondDamage {
+    /// The damage reported for the bond (the larger of the two modes).
+    pub fn damage(&self) -> f64 {
+        self.damage_n.max(self.damage_s)
+    }
+
+    pub fn is_broken(&self) -> bool {
+        self.damage() >= 1.0
+    }
+}
+
+/// Forces (N) of a bond: normal positive in tension, shear along the shear slip.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BondForces {
+    pub normal: f64,
+    pub shear: f64,
+    /// Energy dissipated by damage growth in this evaluation (J).
+    pub dissipated: f64,
+}
+
+/// Whether a breaking bond failed mainly in tension or in shear.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum FailureMode {
+    Tension,
+    Shear,
+}
+
+impl CohesiveLaw {
+    /// Builds the law from strengths (N), stiffnesses (N/m) and fracture energies per bond (J).
+    /// `stiffness`, `strength` and `energy` are (normal, shear) pairs.
+    pub fn new(
+        (k_n, k_s): (f64, f64),
+        (fn_max, fs_max): (f64, f64),
+        (gn_bond, gs_bond): (f64, f64),
+        mixed_mode: MixedMode,
+        compression: BondCompression,
+    ) -> Self {
+        CohesiveLaw {
+            k_n,
+            k_s,
+            dn0: fn_max / k_n,
+            dnc: 2.0 * gn_bond / fn_max,
+            ds0: fs_max / k_s,
+            dsc: 2.0 * gs_bond / fs_max,
+            mixed_mode,
+            compression,
+        }
+    }
+
+    /// Damage of one mode after the largest ratio `kappa` = opening / onset opening.
+    #[inline]
+    fn mode_damage(kappa: f64, ratio_c: f64) -> f64 {
+        if kappa <= 1.0 {
+            0.0
+        } else if kappa >= ratio_c {
+            1.0
+        } else {
+            ratio_c * (kappa - 1.0) / (kappa * (ratio_c - 1.0))
+        }
+    }
+
+    /// Evaluates the bond at normal opening `dn` and shear slip `ds` (m), updating its damage.
+    #[inline]
+    pub fn evaluate(&self, state: &mut BondDamage, dn: f64, ds: f64) -> BondForces {
+        let tension = dn.max(0.0);
+        let a_n = tension / self.dn0;
+        let a_s = ds.abs() / self.ds0;
+        let (old_n, old_s) = (state.damage_n, state.damage_s);
+        match self.mixed_mode {
+            MixedMode::Coupled => {
+                let lambda2 = a_n * a_n + a_s * a_s;
+                if lambda2 > state.kappa_n * state.kappa_n && lambda2 > 1.0 {
+                    let lambda = lambda2.sqrt();
+                    state.kappa_n = lambda;
+                    let ratio_c = (a_n * a_n * (self.dnc / self.dn0)
+                        + a_s * a_s * (self.dsc / self.ds0))
+                        / lambda2;
+                    let d = Self::mode_damage(lambda, ratio_c).max(state.damage_n);
+                    state.damage_n = d;
+                    state.damage_s = d;
+                }
+            }
+            MixedMode::Independent => {
+                if a_n > state.kappa_n {
+                    state.kappa_n = a_n;
+                    state.damage_n = Self::mode_damage(a_n, self.dnc / self.dn0).max(old_n);
+                }
+                if a_s > state.kappa_s {
+                    state.kappa_s = a_s;
+                    state.damage_s = Self::mode_damage(a_s, self.dsc / self.ds0).max(old_s);
+                }
+                if state.damage_n >= 1.0 || state.damage_s >= 1.0 {
+                    state.damage_n = 1.0;
+                    state.damage_s = 1.0;
+                }
+            }
+        }
+        let dissipated = 0.5
+            * ((state.damage_n - old_n) * self.k_n * tension * tension
+                + (state.damage_s - old_s) * self.k_s * ds * ds);
+        let normal = if dn >= 0.0 {
+            (1.0 - state.damage_n) * self.k_n * dn
+        } else {
+            match self.compression {
+                BondCompression::Full => self.k_n * dn,
+                BondCompression::Damaged => (1.0 - state.damage_n) * self.k_n * dn,
+            }
+        };
+        BondForces {
+            normal,
+            shear: (1.0 - state.damage_s) * self.k_s * ds,
+            dissipated,
+        }
+    }
+
+    /// Elastic energy stored in the bond at the given openings (J).
+    #[inline]
+    pub fn stored_energy(&self, state: &BondDamage, dn: f64, ds: f64) -> f64 {
+        let normal = if dn >= 0.0 || self.compression == BondCompression::Damaged {
+            (1.0 - state.damage_n) * self.k_n * dn * dn
+        } else {
+            self.k_n * dn * dn
+        };
+        0.5 * (normal + (1.0 - state.damage_s) * self.k_s * ds * ds)
+    }
+
+    /// Which mode dominates at the given openings.
+    pub fn failure_mode(&self, dn: f64, ds: f64) -> FailureMode {
+        if dn.max(0.0) / self.dn0 >= ds.abs() / self.ds0 {
+            FailureMode::Tension
+        } else {
+            FailureMode::Shear
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn law(mixed_mode: MixedMode) -> CohesiveLaw {
+        // Table II MDC-19 literal values on a 1.5 mm x 1 mm bond.
+        let area = 1.5e-6;
+        CohesiveLaw::new(
+            (4e9 * area, 2e9 * area),
+            (1.6e6 * area, 0.8e6 * area),
+            (440.0 * area, 220.0 * area),
+            mixed_mode,
+            BondCompression::Full,
+        )
+    }
+
+    #[test]
+    fn monotonic_pull_follows_the_bilinear_envelope_and_dissipates_g_times_area() {
+        for mode in [MixedMode::Coupled, MixedMode::Independent] {
+            let law = law(mode);
+            let mut state = BondDamage::default();
+            let steps = 20_000;
+            let end = law.dnc * 1.1;
+            let (mut work, mut dissipated, mut prev_f, mut prev_d) = (0.0, 0.0, 0.0, 0.0);
+            for k in 1..=steps {
+                let dn = end * k as f64 / steps as f64;
+                let f = law.evaluate(&mut state, dn, 0.0);
+                dissipated += f.dissipated;
+                work += 0.5 * (f.normal + prev_f) * (dn - prev_d);
+                let envelope = if dn <= law.dn0 {
+                    law.k_n * dn
+                } else {
+                    (law.k_n * law.dn0 * (law.dnc - dn) / (law.dnc - law.dn0)).max(0.0)
+                };
+                assert!((f.normal - envelope).abs() <= 1e-9 * law.k_n * law.dn0);
+                prev_f = f.normal;
+                prev_d = dn;
+            }
+            let g_area = 440.0 * 1.5e-6;
+            assert!(state.is_broken());
+            assert!(((work - g_area) / g_area).abs() < 0.01, "work {work}");
+            assert!(((dissipated - g_area) / g_area).abs() < 0.01);
+        }
+    }
+
+    #[test]
+    fn unloading_follows_the_damaged_secant_and_damage_never_decreases() {
+        let law = law(MixedMode::Coupled);
+        let mut state = BondDamage::default();
+        let peak = 0.5 * (law.dn0 + law.dnc);
+        law.evaluate(&mut state, peak, 0.0);
+        let d = state.damage();
+        assert!(d > 0.0 && d < 1.0);
+        for k in 0..10 {
+            let dn = peak * (1.0 - k as f64 / 10.0);
+            let f = law.evaluate(&mut state, dn, 0.0);
+            assert_eq!(state.damage(), d);
+            assert!((f.normal - (1.0 - d) * law.k_n * dn).abs() < 1e-12);
+            assert_eq!(f.dissipated, 0.0);
+        }
+        // Compression at full stiffness regardless of damage.
+        let f = law.evaluate(&mut state, -1e-6, 0.0);
+        assert!((f.normal + law.k_n * 1e-6).abs() < 1e-12);
+    }
+
+    #[test]
+    fn pure_shear_dissipates_gs_times_area() {
+        let law = law(MixedMode::Coupled);
+        let mut state = BondDamage::default();
+        let mut dissipated = 0.0;
+        for k in 1..=10_000 {
+            let ds = -law.dsc * 1.05 * k as f64 / 10_000.0;
+            dissipated += law.evaluate(&mut state, 0.0, ds).dissipated;
+        }
+        let g_area = 220.0 * 1.5e-6;
+        assert!(state.is_broken());
+        assert!(((dissipated - g_area) / g_area).abs() < 0.01);
+        assert_eq!(law.failure_mode(0.0, -law.dsc), FailureMode::Shear);
+    }
+}

@@ -1,0 +1,248 @@
+//! Links: the lattice pairs of mastic–mastic and mastic–aggregate discs, bonded at the start.
+//!
+//! An intact link carries, in parallel: the bilinear cohesive bond (strength and fracture
+//! energy), the mastic's Burgers element in the normal and the tangential direction, and a
+//! dashpot for numerical damping. Once the bond breaks the link is an ordinary contact: it
+//! pushes back in compression (bond stiffness plus the normal Burgers element), resists
+//! sliding up to Coulomb friction, and carries nothing in tension.
+//!
+//! Kinematics (2D, equal radii `r`): with `n` the unit vector from disc `i` to disc `j` and
+//! `t = perp(n)`, the normal opening is `δ_n = |x_j − x_i| − 2r` and the shear slip grows by
+//! `Δδ_s = [(v_j − v_i)·t − r (ω_i + ω_j)] Δt`, so a rigid rotation makes no slip. The force on
+//! `i` is `F_n n + F_s t` (tension positive), the force on `j` its opposite, and both discs feel
+//! the torque `r F_s`.
+
+use glam::DVec2;
+use serde::{Deserialize, Serialize};
+
+use crate::model::contact::burgers::{BurgersElement, BurgersState};
+use crate::model::contact::cohesive::{BondDamage, CohesiveLaw, FailureMode};
+use crate::model::measure::StepDissipation;
+use crate::model::params::BondCompression;
+
+/// Bonded pair kinds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[repr(u8)]
+pub enum LinkKind {
+    MasticMastic = 0,
+    MasticAggregate = 1,
+}
+
+/// The state of a link's bond.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[repr(u8)]
+pub enum BondStatus {
+    Intact = 0,
+    BrokenTension = 1,
+    BrokenShear = 2,
+}
+
+/// The constitutive constants of one link kind.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LinkLaw {
+    pub bond: CohesiveLaw,
+    pub burgers_normal: BurgersElement,
+    pub burgers_shear: BurgersElement,
+    /// Dashpot coefficients (N·s/m).
+    pub damping_normal: f64,
+    pub damping_shear: f64,
+    pub friction: f64,
+}
+
+impl LinkLaw {
+    /// Instantaneous normal stiffness of an intact link (N/m), for the time step.
+    pub fn normal_stiffness(&self) -> f64 {
+        self.bond.k_n + self.burgers_normal.step_stiffness()
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Link {
+    pub i: u32,
+    pub j: u32,
+    pub kind: LinkKind,
+    pub status: BondStatus,
+    /// Present normal opening δ_n (m).
+    pub opening: f64,
+    /// Accumulated shear slip δ_s (m).
+    pub slip: f64,
+    pub damage: BondDamage,
+    pub burgers_normal: BurgersState,
+    pub burgers_shear: BurgersState,
+}
+
+/// The force of a pair on its first disc (the second gets the opposite) and the torque on both.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PairForce {
+    pub force: DVec2,
+    pub torque: f64,
+}
+
+/// Disc positions, velocities and spins the pair kernels read.
+#[derive(Clone, Copy)]
+pub struct Kinematics<'a> {
+    pub positions: &'a [DVec2],
+    pub velocities: &'a [DVec2],
+    pub spins: &'a [f64],
+    pub radius: f64,
+    pub dt: f64,
+}
+
+impl Link {
+    pub fn new(i: u32, j: u32, kind: LinkKind) -> Self {
+        Link {
+            i,
+            j,
+            kind,
+            status: BondStatus::Intact,
+            opening: 0.0,
+            slip: 0.0,
+            damage: BondDamage::default(),
+            burgers_normal: BurgersState::default(),
+            burgers_shear: BurgersState::default(),
+        }
+    }
+
+    /// Advances the link to the present positions and returns its force; adds what it
+    /// dissipated to `ledger`.
+    #[inline]
+    pub fn advance(
+        &mut self,
+        law: &LinkLaw,
+        kin: &Kinematics,
+        ledger: &mut StepDissipation,
+    ) -> PairForce {
+        let (i, j) = (self.i as usize, self.j as usize);
+        let branch = kin.positions[j] - kin.positions[i];
+        let distance = branch.length();
+        let n = branch / distance;
+        let t = n.perp();
+        let dv = kin.velocities[j] - kin.velocities[i];
+        let vn = dv.dot(n);
+        let vt = dv.dot(t) - kin.radius * (kin.spins[i] + kin.spins[j]);
+        let opening = distance - 2.0 * kin.radius;
+        let d_opening = opening - self.opening;
+        self.opening = opening;
+        let d_slip = vt * kin.dt;
+
+        let (mut fn_, mut fs) = match self.status {
+            BondStatus::Intact => {
+                self.slip += d_slip;
+                let bond = law.bond.evaluate(&mut self.damage, opening, self.slip);
+                ledger.fracture += bond.dissipated;
+                ledger.viscous += law
+                    .burgers_normal
+                    .advance(&mut self.burgers_normal, d_opening);
+                ledger.viscous += law.burgers_shear.advance(&mut self.burgers_shear, d_slip);
+                if self.damage.is_broken() {
+                    self.break_bond(law, ledger);
+                    (0.0, 0.0)
+                } else {
+                    (
+                        bond.normal + self.burgers_normal.force,
+                        bond.shear + self.burgers_shear.force,
+                    )
+                }
+            }
+            BondStatus::BrokenTension | BondStatus::BrokenShear => {
+                if opening < 0.0 {
+                    self.contact_forces(law, d_opening, d_slip, ledger)
+                } else {
+                    self.separate(law, ledger);
+                    return PairForce::default();
+                }
+            }
+        };
+        let damping_n = law.damping_normal * vn;
+        let damping_s = law.damping_shear * vt;
+        ledger.damping += (damping_n * vn + damping_s * vt) * kin.dt;
+        fn_ += damping_n;
+        fs += damping_s;
+        PairForce {
+            force: fn_ * n + fs * t,
+            torque: kin.radius * fs,
+        }
+    }
+
+    /// A broken link pressed together: bond stiffness plus the normal Burgers element in
+    /// compression, a shear spring capped by Coulomb friction.
+    fn contact_forces(
+        &mut self,
+        law: &LinkLaw,
+        d_opening: f64,
+        d_slip: f64,
+        ledger: &mut StepDissipation,
+    ) -> (f64, f64) {
+        ledger.viscous += law
+            .burgers_normal
+            .advance(&mut self.burgers_normal, d_opening);
+        let normal = (law.bond.k_n * self.opening + self.burgers_normal.force).min(0.0);
+        let k_s = law.bond.k_s;
+        let trial = self.slip + d_slip;
+        let cap = law.friction * (-normal) / k_s;
+        if trial.abs() > cap {
+            let capped = cap.copysign(trial);
+            ledger.friction += 0.5 * k_s * (trial * trial - capped * capped);
+            self.slip = capped;
+        } else {
+            self.slip = trial;
+        }
+        (normal, k_s * self.slip)
+    }
+
+    /// The broken link's faces part: the compression history is dropped.
+    fn separate(&mut self, law: &LinkLaw, ledger: &mut StepDissipation) {
+        ledger.viscous += law.burgers_normal.stored_energy(&self.burgers_normal);
+        ledger.friction += 0.5 * law.bond.k_s * self.slip * self.slip;
+        self.burgers_normal = BurgersState::default();
+        self.burgers_shear = BurgersState::default();
+        self.slip = 0.0;
+    }
+
+    /// The bond reached D = 1: its Burgers elements release their stored energy.
+    fn break_bond(&mut self, law: &LinkLaw, ledger: &mut StepDissipation) {
+        let mode = law.bond.failure_mode(self.opening, self.slip);
+        self.status = match mode {
+            FailureMode::Tension => BondStatus::BrokenTension,
+            FailureMode::Shear => BondStatus::BrokenShear,
+        };
+        let counts = &mut ledger.broken;
+        match (self.kind, mode) {
+            (LinkKind::MasticMastic, FailureMode::Tension) => counts.mastic_mastic_tension += 1,
+            (LinkKind::MasticMastic, FailureMode::Shear) => counts.mastic_mastic_shear += 1,
+            (LinkKind::MasticAggregate, FailureMode::Tension) => {
+                counts.mastic_aggregate_tension += 1
+            }
+            (LinkKind::MasticAggregate, FailureMode::Shear) => counts.mastic_aggregate_shear += 1,
+        }
+        ledger.fracture += law.burgers_normal.stored_energy(&self.burgers_normal)
+            + law.burgers_shear.stored_energy(&self.burgers_shear);
+        self.burgers_normal = BurgersState::default();
+        self.burgers_shear = BurgersState::default();
+        // A bond that fails in compression-shear keeps touching: its contact starts afresh.
+        // With damaged compression the closed faces regain the full stiffness they had lost,
+        // which the ledger books as negative dissipation.
+        self.slip = 0.0;
+        if self.opening < 0.0 && law.bond.compression == BondCompression::Damaged {
+            ledger.fracture -= 0.5 * law.bond.k_n * self.opening * self.opening;
+        }
+    }
+
+    /// Elastic energy stored in the link (J).
+    pub fn stored_energy(&self, law: &LinkLaw) -> f64 {
+        match self.status {
+            BondStatus::Intact => {
+                law.bond
+                    .stored_energy(&self.damage, self.opening, self.slip)
+                    + law.burgers_normal.stored_energy(&self.burgers_normal)
+                    + law.burgers_shear.stored_energy(&self.burgers_shear)
+            }
+            _ if self.opening < 0.0 => {
+                0.5 * law.bond.k_n * self.opening * self.opening
+                    + law.burgers_normal.stored_energy(&self.burgers_normal)
+                    + 0.5 * law.bond.k_s * self.slip * self.slip
+            }
+            _ => 0.0,
+        }
+    }
+}

@@ -1,0 +1,123 @@
+//! Model parameters in SI units (m, kg, s, N, Pa), as produced by `Config::to_params`.
+
+use serde::{Deserialize, Serialize};
+
+/// Which spring sets a bond's elastic stiffness (docs/model.md, "Stiffness").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StiffnessReading {
+    /// The bond's pre-peak traction stiffness is the mastic's instantaneous modulus E1 over
+    /// the mastic length of the connector; Table II's strength and fracture energy are kept.
+    Modulus,
+    /// Table II read literally: the bond's traction stiffness is Kn0 (Ks0).
+    Literal,
+}
+
+/// How normal and shear opening combine into damage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MixedMode {
+    /// One damage variable driven by the normalised effective opening (quadratic onset).
+    Coupled,
+    /// Separate normal and shear damage; the bond breaks when either reaches 1.
+    Independent,
+}
+
+/// How an intact or damaged bond responds when pushed together.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BondCompression {
+    /// Full, undamaged stiffness in compression: a crack closes and carries load.
+    Full,
+    /// The damaged stiffness (1 − D)·k applies in compression too.
+    Damaged,
+}
+
+/// The law of a contact between a mastic disc and a steel strip disc.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MasticSteelLaw {
+    /// Hertzian elastic contact with the mastic's instantaneous modulus E1.
+    Hertz,
+    /// Hertzian spring in parallel with the mastic's Burgers element.
+    Burgers,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ElasticParams {
+    pub youngs_pa: f64,
+    pub poisson: f64,
+    pub density_kg_m3: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct BurgersParams {
+    pub e1_pa: f64,
+    pub eta1_pa_s: f64,
+    pub e2_pa: f64,
+    pub eta2_pa_s: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct FractureParams {
+    pub sn_max_pa: f64,
+    pub kn0_pa_per_m: f64,
+    pub gn_j_per_m2: f64,
+    pub ss_max_pa: f64,
+    pub ks0_pa_per_m: f64,
+    pub gs_j_per_m2: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct SpecimenParams {
+    pub diameter_m: f64,
+    pub thickness_m: f64,
+    pub disc_diameter_m: f64,
+    /// Air-void area fraction (0..1).
+    pub air_voids: f64,
+    pub aggregate_min_size_m: f64,
+    /// Sieve openings, largest first (m).
+    pub sieves_m: Vec<f64>,
+    /// Fraction passing each sieve (0..1).
+    pub passing: Vec<f64>,
+    pub binder_density_kg_m3: f64,
+    /// Binder content by weight of mixture (0..1).
+    pub binder_content: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct LoadingParams {
+    pub rate_m_per_s: f64,
+    pub strip_width_m: f64,
+    pub max_travel_m: f64,
+    pub record_every_m: f64,
+    /// A frame is kept every this many history rows (0: never).
+    pub frame_every_records: u32,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct NumericsParams {
+    pub stiffness_reading: StiffnessReading,
+    pub mixed_mode: MixedMode,
+    pub bond_compression: BondCompression,
+    pub mastic_steel_law: MasticSteelLaw,
+    pub bond_area_factor: f64,
+    pub friction: f64,
+    pub contact_damping_ratio: f64,
+    pub local_damping: f64,
+    pub time_step_safety: f64,
+    pub mass_scale: f64,
+}
+
+/// Everything the engine needs, in SI.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ModelParams {
+    pub mixture: String,
+    pub specimen: SpecimenParams,
+    pub burgers: BurgersParams,
+    pub fracture: FractureParams,
+    pub aggregate: ElasticParams,
+    pub steel: ElasticParams,
+    pub loading: LoadingParams,
+    pub numerics: NumericsParams,
+}

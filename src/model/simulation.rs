@@ -1,0 +1,1081 @@
+//! The run state and its step: one serde struct that holds everything a test needs to go on
+//! (discs, bodies, bonds with their damage and Burgers history, contacts, strips, time, peak,
+//! history and random state), so that it can be stepped, snapshot and restored bit for bit.
+//!
+//! Parallel loops only ever map: each pair computes its own force into its own slot, each
+//! body then sums the forces of its discs' pairs in a fixed order, and every sum of energies
+//! runs over fixed-size chunks combined in chunk order. The result does not depend on the
+//! number of threads.
+
+use glam::DVec2;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::model::bodies::{kinetic_energy, local_damping, BodyProperties, BodyState};
+use crate::model::contact::burgers::BurgersElement;
+use crate::model::contact::cohesive::CohesiveLaw;
+use crate::model::contact::hertz::HertzLaw;
+use crate::model::contacts::{Contact, ContactLaw};
+use crate::model::links::{BondStatus, Kinematics, Link, LinkKind, LinkLaw, PairForce};
+use crate::model::material::{volumetrics, Material};
+use crate::model::measure::{
+    indirect_tensile_strength, BrokenCounts, EnergyLedger, EnergyReport, HistoryRow, Peak,
+    QuasiStaticChecks, SpecimenReport, StepDissipation, StopReason, StopRule, Summary,
+};
+use crate::model::neighbours::{pairs_within, Adjacency};
+use crate::model::params::{MasticSteelLaw, ModelParams, StiffnessReading};
+use crate::model::specimen::{generate, GenerationError, Specimen, SpecimenStats};
+use crate::model::view::{Frame, Geometry, Telemetry};
+
+/// Pairs per parallel work item; fixed so that chunked sums do not depend on thread count.
+const CHUNK: usize = 1024;
+/// Neighbour-list skin as a fraction of the disc diameter.
+const SKIN: f64 = 0.1;
+/// Stop once the load falls below this fraction of the peak.
+const STOP_FRACTION: f64 = 0.1;
+
+/// Contact law slot of an unordered material pair.
+fn contact_law_index(a: Material, b: Material) -> u8 {
+    let (lo, hi) = if (a as u8) <= (b as u8) {
+        (a, b)
+    } else {
+        (b, a)
+    };
+    match (lo, hi) {
+        (Material::Aggregate, Material::Aggregate) => 0,
+        (Material::Aggregate, Material::Mastic) => 1,
+        (Material::Aggregate, Material::Steel) => 2,
+        (Material::Mastic, Material::Mastic) => 3,
+        (Material::Mastic, Material::Steel) => 4,
+        _ => 5,
+    }
+}
+
+/// Constants derived once from the parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Laws {
+    pub link: [LinkLaw; 2],
+    pub contact: [ContactLaw; 6],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Simulation {
+    pub params: ModelParams,
+    pub seed: u64,
+    pub stats: SpecimenStats,
+    pub dt: f64,
+    pub radius: f64,
+    pub laws: Laws,
+    rng: ChaCha8Rng,
+
+    materials: Vec<Material>,
+    particle_of: Vec<Option<u32>>,
+    positions: Vec<DVec2>,
+    velocities: Vec<DVec2>,
+    spins: Vec<f64>,
+    disc_body: Vec<u32>,
+    disc_offset: Vec<DVec2>,
+    disc_mass: Vec<f64>,
+
+    bodies: Vec<BodyState>,
+    body_props: Vec<BodyProperties>,
+    member_start: Vec<u32>,
+    members: Vec<u32>,
+    body_force: Vec<DVec2>,
+    body_torque: Vec<f64>,
+    top_body: u32,
+    bottom_body: u32,
+    top_strip: Vec<u32>,
+    bottom_strip: Vec<u32>,
+    left_gauge: Vec<u32>,
+    right_gauge: Vec<u32>,
+    gauge_width0: f64,
+
+    links: Vec<Link>,
+    link_adjacency: Adjacency,
+    contacts: Vec<Contact>,
+    contact_adjacency: Adjacency,
+    built_at: Vec<DVec2>,
+    neighbour_builds: u64,
+
+    step: u64,
+    time: f64,
+    ledger: EnergyLedger,
+    broken: BrokenCounts,
+    load_top: f64,
+    load_bottom: f64,
+    load_sum_top: f64,
+    load_sum_bottom: f64,
+    load_samples: u64,
+    next_record: f64,
+    peak: Peak,
+    stop_rule: StopRule,
+    history: Vec<HistoryRow>,
+    max_steps: Option<u64>,
+    stop: Option<StopReason>,
+    pending_frames: Vec<Frame>,
+
+    #[serde(skip)]
+    link_forces: Vec<PairForce>,
+    #[serde(skip)]
+    contact_forces: Vec<PairForce>,
+}
+
+/// Why a simulation could not be built.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum BuildError {
+    #[error(transparent)]
+    Generation(#[from] GenerationError),
+}
+
+impl Simulation {
+    /// Generates the specimen for `seed` and sets up the test at rest.
+    pub fn new(params: &ModelParams, seed: u64) -> Result<Self, BuildError> {
+        let specimen = generate(params, seed)?;
+        Ok(Self::from_specimen(params, seed, specimen))
+    }
+
+    /// Sets up the test on a given specimen (tests build special ones).
+    pub fn from_specimen(params: &ModelParams, seed: u64, specimen: Specimen) -> Self {
+        use rand::SeedableRng;
+        let spec = &params.specimen;
+        let d = spec.disc_diameter_m;
+        let r = specimen.disc_radius;
+        let t = spec.thickness_m;
+        let n = specimen.positions.len();
+        let mastic_density = volumetrics(spec, params.aggregate.density_kg_m3).mastic_density_kg_m3;
+        let cell_area = d * d * 3f64.sqrt() / 2.0;
+        let scale = params.numerics.mass_scale;
+        let disc_mass: Vec<f64> = specimen
+            .materials
+            .iter()
+            .map(|m| {
+                let rho = match m {
+                    Material::Aggregate => params.aggregate.density_kg_m3,
+                    Material::Mastic => mastic_density,
+                    Material::Steel => params.steel.density_kg_m3,
+                };
+                rho * cell_area * t * scale
+            })
+            .collect();
+
+        // Bodies: one per aggregate particle, one per mastic disc, one per strip.
+        let mut body_members: Vec<Vec<u32>> = vec![Vec::new(); specimen.particles as usize];
+        let mut disc_body = vec![0u32; n];
+        let is_strip = |i: usize| specimen.materials[i] == Material::Steel;
+        for i in 0..n {
+            if is_strip(i) {
+                continue;
+            }
+            match specimen.particle_of[i] {
+                Some(p) => body_members[p as usize].push(i as u32),
+                None => body_members.push(vec![i as u32]),
+            }
+        }
+        let top_body = body_members.len() as u32;
+        body_members.push(specimen.top_strip.clone());
+        let bottom_body = body_members.len() as u32;
+        body_members.push(specimen.bottom_strip.clone());
+
+        let mut bodies = Vec::with_capacity(body_members.len());
+        let mut body_props = Vec::with_capacity(body_members.len());
+        let mut member_start = vec![0u32];
+        let mut members = Vec::with_capacity(n);
+        let mut disc_offset = vec![DVec2::ZERO; n];
+        for (b, list) in body_members.iter().enumerate() {
+            let mass: f64 = list.iter().map(|&i| disc_mass[i as usize]).sum();
+            let centre = list
+                .iter()
+                .map(|&i| disc_mass[i as usize] * specimen.positions[i as usize])
+                .sum::<DVec2>()
+                / mass;
+            let mut inertia = 0.0;
+            for &i in list {
+                let offset = specimen.positions[i as usize] - centre;
+                disc_offset[i as usize] = offset;
+                disc_body[i as usize] = b as u32;
+                let m = disc_mass[i as usize];
+                inertia += 0.5 * m * r * r + m * offset.length_squared();
+            }
+            let kinematic = b as u32 == top_body || b as u32 == bottom_body;
+            let velocity = if b as u32 == top_body {
+                DVec2::new(0.0, -params.loading.rate_m_per_s)
+            } else {
+                DVec2::ZERO
+            };
+            bodies.push(BodyState {
+                position: centre,
+                velocity,
+                rotation: DVec2::X,
+                ..BodyState::default()
+            });
+            body_props.push(BodyProperties {
+                mass,
+                inertia,
+                inv_mass: if kinematic { 0.0 } else { 1.0 / mass },
+                inv_inertia: if kinematic { 0.0 } else { 1.0 / inertia },
+                is_clump: list.len() > 1,
+            });
+            members.extend_from_slice(list);
+            member_start.push(members.len() as u32);
+        }
+
+        // Links: lattice neighbours of which at least one is mastic (never two strips).
+        let lattice_reach = 1.01 * d;
+        let specimen_discs = n - specimen.top_strip.len() - specimen.bottom_strip.len();
+        let pairs = pairs_within(
+            &specimen.positions[..specimen_discs],
+            lattice_reach,
+            |i, j| {
+                let (a, b) = (
+                    specimen.materials[i as usize],
+                    specimen.materials[j as usize],
+                );
+                a == Material::Mastic || b == Material::Mastic
+            },
+        );
+        let links: Vec<Link> = pairs
+            .iter()
+            .map(|&(i, j)| {
+                let kind = if specimen.materials[i as usize] == Material::Mastic
+                    && specimen.materials[j as usize] == Material::Mastic
+                {
+                    LinkKind::MasticMastic
+                } else {
+                    LinkKind::MasticAggregate
+                };
+                Link::new(i, j, kind)
+            })
+            .collect();
+        let link_adjacency = Adjacency::build(n, links.iter().map(|l| (l.i, l.j)));
+
+        let stiffness_only = build_laws(params, r, &disc_mass, &specimen.materials, 0.0);
+        let dt = stable_time_step(
+            params,
+            &stiffness_only,
+            &specimen.materials,
+            &disc_mass,
+            &links,
+        );
+        let laws = build_laws(params, r, &disc_mass, &specimen.materials, dt);
+
+        let gauge_mean = |g: &[u32]| {
+            g.iter()
+                .map(|&i| specimen.positions[i as usize].x)
+                .sum::<f64>()
+                / g.len() as f64
+        };
+        let gauge_width0 = gauge_mean(&specimen.right_gauge) - gauge_mean(&specimen.left_gauge);
+        let bond_strength = params.fracture.sn_max_pa * params.numerics.bond_area_factor * d * t;
+
+        let mut sim = Simulation {
+            params: params.clone(),
+            seed,
+            stats: specimen.stats.clone(),
+            dt,
+            radius: r,
+            laws,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            velocities: vec![DVec2::ZERO; n],
+            spins: vec![0.0; n],
+            positions: specimen.positions.clone(),
+            materials: specimen.materials,
+            particle_of: specimen.particle_of,
+            disc_body,
+            disc_offset,
+            disc_mass,
+            body_force: vec![DVec2::ZERO; bodies.len()],
+            body_torque: vec![0.0; bodies.len()],
+            bodies,
+            body_props,
+            member_start,
+            members,
+            top_body,
+            bottom_body,
+            top_strip: specimen.top_strip,
+            bottom_strip: specimen.bottom_strip,
+            left_gauge: specimen.left_gauge,
+            right_gauge: specimen.right_gauge,
+            gauge_width0,
+            links,
+            link_adjacency,
+            contacts: Vec::new(),
+            contact_adjacency: Adjacency::default(),
+            built_at: Vec::new(),
+            neighbour_builds: 0,
+            step: 0,
+            time: 0.0,
+            ledger: EnergyLedger::default(),
+            broken: BrokenCounts::default(),
+            load_top: 0.0,
+            load_bottom: 0.0,
+            load_sum_top: 0.0,
+            load_sum_bottom: 0.0,
+            load_samples: 0,
+            next_record: params.loading.record_every_m,
+            peak: Peak::default(),
+            stop_rule: StopRule {
+                fraction: STOP_FRACTION,
+                min_peak_n: bond_strength,
+            },
+            history: Vec::new(),
+            max_steps: None,
+            stop: None,
+            pending_frames: Vec::new(),
+            link_forces: Vec::new(),
+            contact_forces: Vec::new(),
+        };
+        sim.update_discs();
+        sim.rebuild_contacts();
+        sim.evaluate_forces();
+        sim
+    }
+
+    /// Ends the run with `max_steps` once that many steps are done.
+    pub fn set_max_steps(&mut self, max_steps: Option<u64>) {
+        self.max_steps = max_steps;
+    }
+
+    /// Asks the run to end now (`user_stop`).
+    pub fn request_stop(&mut self) {
+        if self.stop.is_none() {
+            self.stop = Some(StopReason::UserStop);
+        }
+    }
+
+    pub fn stop_reason(&self) -> Option<StopReason> {
+        self.stop
+    }
+
+    pub fn is_finished(&self) -> bool {
+        self.stop.is_some()
+    }
+
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    pub fn history(&self) -> &[HistoryRow] {
+        &self.history
+    }
+
+    pub fn peak(&self) -> &Peak {
+        &self.peak
+    }
+
+    pub fn ledger(&self) -> &EnergyLedger {
+        &self.ledger
+    }
+
+    pub fn broken(&self) -> &BrokenCounts {
+        &self.broken
+    }
+
+    pub fn links(&self) -> &[Link] {
+        &self.links
+    }
+
+    pub fn contacts(&self) -> &[Contact] {
+        &self.contacts
+    }
+
+    pub fn positions(&self) -> &[DVec2] {
+        &self.positions
+    }
+
+    pub fn velocities(&self) -> &[DVec2] {
+        &self.velocities
+    }
+
+    pub fn materials(&self) -> &[Material] {
+        &self.materials
+    }
+
+    pub fn neighbour_builds(&self) -> u64 {
+        self.neighbour_builds
+    }
+
+    /// Number of discs, strips included.
+    pub fn disc_count(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// Frames recorded since the last call.
+    pub fn take_frames(&mut self) -> Vec<Frame> {
+        std::mem::take(&mut self.pending_frames)
+    }
+
+    /// Top strip travel (m).
+    pub fn top_displacement(&self) -> f64 {
+        self.params.loading.rate_m_per_s * self.time
+    }
+
+    /// Present loads on the top and bottom strips (N).
+    pub fn loads(&self) -> (f64, f64) {
+        (self.load_top, self.load_bottom)
+    }
+
+    /// Runs up to `n` steps; stops early when the test ends. Returns the steps taken.
+    pub fn advance(&mut self, n: u64) -> u64 {
+        let start = self.step;
+        for _ in 0..n {
+            if self.stop.is_some() {
+                break;
+            }
+            self.step_once();
+        }
+        self.step - start
+    }
+
+    /// One velocity-Verlet step.
+    pub fn step_once(&mut self) {
+        if self.stop.is_some() {
+            return;
+        }
+        let dt = self.dt;
+        let props = &self.body_props;
+        self.bodies
+            .par_iter_mut()
+            .zip(props.par_iter())
+            .with_min_len(512)
+            .for_each(|(b, p)| b.kick_drift(dt, p.is_clump));
+        self.update_discs();
+        if self.needs_rebuild() {
+            self.rebuild_contacts();
+        }
+        self.evaluate_forces();
+        self.bodies
+            .par_iter_mut()
+            .with_min_len(512)
+            .for_each(|b| b.kick(dt));
+        self.time += dt;
+        self.step += 1;
+        self.measure();
+    }
+
+    /// Disc positions, velocities and spins from their bodies.
+    fn update_discs(&mut self) {
+        let bodies = &self.bodies;
+        let props = &self.body_props;
+        let disc_body = &self.disc_body;
+        let offsets = &self.disc_offset;
+        self.positions
+            .par_iter_mut()
+            .zip(self.velocities.par_iter_mut())
+            .zip(self.spins.par_iter_mut())
+            .enumerate()
+            .with_min_len(512)
+            .for_each(|(i, ((x, v), w))| {
+                let b = disc_body[i] as usize;
+                let body = &bodies[b];
+                if props[b].is_clump || props[b].is_kinematic() {
+                    let arm = body.rotation.rotate(offsets[i]);
+                    *x = body.position + arm;
+                    *v = body.velocity + body.spin * arm.perp();
+                } else {
+                    *x = body.position;
+                    *v = body.velocity;
+                }
+                *w = body.spin;
+            });
+    }
+
+    fn needs_rebuild(&self) -> bool {
+        let limit = 0.5 * SKIN * 2.0 * self.radius;
+        let limit2 = limit * limit;
+        self.positions
+            .par_iter()
+            .zip(self.built_at.par_iter())
+            .with_min_len(1024)
+            .any(|(x, x0)| x.distance_squared(*x0) > limit2)
+    }
+
+    /// Rebuilds the list of candidate contacts, carrying over the history of pairs that were
+    /// already in it.
+    fn rebuild_contacts(&mut self) {
+        let cutoff = 2.0 * self.radius * (1.0 + SKIN);
+        let materials = &self.materials;
+        let disc_body = &self.disc_body;
+        let links = &self.links;
+        let adjacency = &self.link_adjacency;
+        let is_linked = |i: u32, j: u32| {
+            adjacency.of(i as usize).iter().any(|&e| {
+                let l = &links[(e >> 1) as usize];
+                if e & 1 == 0 {
+                    l.j == j
+                } else {
+                    l.i == j
+                }
+            })
+        };
+        let pairs = pairs_within(&self.positions, cutoff, |i, j| {
+            disc_body[i as usize] != disc_body[j as usize]
+                && !(materials[i as usize] == Material::Steel
+                    && materials[j as usize] == Material::Steel)
+                && !is_linked(i, j)
+        });
+        let old = std::mem::take(&mut self.contacts);
+        let mut k = 0;
+        let contacts: Vec<Contact> = pairs
+            .iter()
+            .map(|&(i, j)| {
+                let law = contact_law_index(materials[i as usize], materials[j as usize]);
+                let mut c = Contact::new(i, j, law);
+                while k < old.len() && (old[k].i, old[k].j) < (i, j) {
+                    k += 1;
+                }
+                if k < old.len() && (old[k].i, old[k].j) == (i, j) {
+                    c.inherit(&old[k]);
+                }
+                c
+            })
+            .collect();
+        self.contact_adjacency =
+            Adjacency::build(self.positions.len(), contacts.iter().map(|c| (c.i, c.j)));
+        self.contacts = contacts;
+        self.built_at = self.positions.clone();
+        self.neighbour_builds += 1;
+    }
+
+    /// Pair forces at the present positions, then each body's resultant and acceleration.
+    fn evaluate_forces(&mut self) {
+        self.link_forces
+            .resize(self.links.len(), PairForce::default());
+        self.contact_forces
+            .resize(self.contacts.len(), PairForce::default());
+        let kin = Kinematics {
+            positions: &self.positions,
+            velocities: &self.velocities,
+            spins: &self.spins,
+            radius: self.radius,
+            dt: self.dt,
+        };
+        let link_laws = &self.laws.link;
+        let mut step = StepDissipation::default();
+        let parts: Vec<StepDissipation> = self
+            .links
+            .par_chunks_mut(CHUNK)
+            .zip(self.link_forces.par_chunks_mut(CHUNK))
+            .map(|(links, forces)| {
+                let mut ledger = StepDissipation::default();
+                for (link, force) in links.iter_mut().zip(forces) {
+                    *force = link.advance(&link_laws[link.kind as usize], &kin, &mut ledger);
+                }
+                ledger
+            })
+            .collect();
+        for p in &parts {
+            step.add(p);
+        }
+        let contact_laws = &self.laws.contact;
+        let parts: Vec<StepDissipation> = self
+            .contacts
+            .par_chunks_mut(CHUNK)
+            .zip(self.contact_forces.par_chunks_mut(CHUNK))
+            .map(|(contacts, forces)| {
+                let mut ledger = StepDissipation::default();
+                for (c, force) in contacts.iter_mut().zip(forces) {
+                    *force = c.advance(&contact_laws[c.law as usize], &kin, &mut ledger);
+                }
+                ledger
+            })
+            .collect();
+        for p in &parts {
+            step.add(p);
+        }
+
+        // Resultants per body, summing each disc's pairs in adjacency order.
+        let alpha = self.params.numerics.local_damping;
+        let dt = self.dt;
+        let link_forces = &self.link_forces;
+        let contact_forces = &self.contact_forces;
+        let link_adjacency = &self.link_adjacency;
+        let contact_adjacency = &self.contact_adjacency;
+        let positions = &self.positions;
+        let member_start = &self.member_start;
+        let members = &self.members;
+        let props = &self.body_props;
+        let damping_parts: Vec<f64> = self
+            .bodies
+            .par_chunks_mut(CHUNK)
+            .zip(self.body_force.par_chunks_mut(CHUNK))
+            .zip(self.body_torque.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(chunk, ((bodies, forces), torques))| {
+                let mut damping = 0.0;
+                for (k, ((body, force_out), torque_out)) in
+                    bodies.iter_mut().zip(forces).zip(torques).enumerate()
+                {
+                    let b = chunk * CHUNK + k;
+                    let mut force = DVec2::ZERO;
+                    let mut torque = 0.0;
+                    let list = &members[member_start[b] as usize..member_start[b + 1] as usize];
+                    for &disc in list {
+                        let mut f = DVec2::ZERO;
+                        for (adjacency, pair_forces) in [
+                            (link_adjacency, link_forces),
+                            (contact_adjacency, contact_forces),
+                        ] {
+                            for &e in adjacency.of(disc as usize) {
+                                let pf = &pair_forces[(e >> 1) as usize];
+                                if e & 1 == 0 {
+                                    f += pf.force;
+                                } else {
+                                    f -= pf.force;
+                                }
+                                torque += pf.torque;
+                            }
+                        }
+                        if props[b].is_clump {
+                            torque += (positions[disc as usize] - body.position).perp_dot(f);
+                        }
+                        force += f;
+                    }
+                    *force_out = force;
+                    *torque_out = torque;
+                    let p = &props[b];
+                    if p.is_kinematic() {
+                        continue;
+                    }
+                    if alpha > 0.0 {
+                        let damped = local_damping(force, body.velocity, alpha);
+                        let damped_torque = if body.spin == 0.0 {
+                            torque
+                        } else {
+                            torque - alpha * torque.abs() * body.spin.signum()
+                        };
+                        damping += ((force - damped).dot(body.velocity)
+                            + (torque - damped_torque) * body.spin)
+                            * dt;
+                        force = damped;
+                        torque = damped_torque;
+                    }
+                    body.acceleration = force * p.inv_mass;
+                    body.angular_acceleration = torque * p.inv_inertia;
+                }
+                damping
+            })
+            .collect();
+        for d in damping_parts {
+            step.damping += d;
+        }
+        self.ledger.fracture_j += step.fracture;
+        self.ledger.viscous_j += step.viscous;
+        self.ledger.damping_j += step.damping;
+        self.ledger.friction_j += step.friction;
+        self.broken.add(&step.broken);
+    }
+
+    /// Loads, work, history rows, frames and the stop rule after a step.
+    fn measure(&mut self) {
+        let top = self.body_force[self.top_body as usize].y;
+        let bottom = -self.body_force[self.bottom_body as usize].y;
+        let v = self.params.loading.rate_m_per_s;
+        self.ledger.work_in_j += 0.5 * (self.load_top + top) * v * self.dt;
+        self.load_top = top;
+        self.load_bottom = bottom;
+        self.load_sum_top += top;
+        self.load_sum_bottom += bottom;
+        self.load_samples += 1;
+
+        let travel = self.top_displacement();
+        if travel >= self.next_record {
+            self.next_record += self.params.loading.record_every_m;
+            let row = self.history_row();
+            self.load_sum_top = 0.0;
+            self.load_sum_bottom = 0.0;
+            self.load_samples = 0;
+            self.history.push(row);
+            let every = self.params.loading.frame_every_records;
+            if every > 0 && self.history.len() % every as usize == 0 {
+                let frame = self.frame();
+                self.pending_frames.push(frame);
+            }
+            if self.stop_rule.update(&mut self.peak, &row) {
+                self.stop = Some(StopReason::PostPeak10Pct);
+            }
+        }
+        if self.stop.is_none() {
+            if travel >= self.params.loading.max_travel_m {
+                self.stop = Some(StopReason::MaxTravel);
+            } else if self.max_steps.is_some_and(|m| self.step >= m) {
+                self.stop = Some(StopReason::MaxSteps);
+            }
+        }
+    }
+
+    fn horizontal_deformation(&self) -> f64 {
+        let mean = |g: &[u32]| {
+            g.iter().map(|&i| self.positions[i as usize].x).sum::<f64>() / g.len() as f64
+        };
+        mean(&self.right_gauge) - mean(&self.left_gauge) - self.gauge_width0
+    }
+
+    fn history_row(&self) -> HistoryRow {
+        let samples = self.load_samples.max(1) as f64;
+        let travel = self.top_displacement();
+        HistoryRow {
+            step: self.step,
+            time_s: self.time,
+            top_displacement_mm: travel * 1e3,
+            vertical_strain: travel / self.params.specimen.diameter_m,
+            horizontal_deformation_mm: self.horizontal_deformation() * 1e3,
+            load_top_n: self.load_sum_top / samples,
+            load_bottom_n: self.load_sum_bottom / samples,
+            broken_bonds: self.broken.total(),
+            kinetic_j: self.kinetic_energy(),
+            strain_energy_j: self.strain_energy(),
+        }
+    }
+
+    /// Kinetic energy of the specimen (J, with the scaled masses).
+    pub fn kinetic_energy(&self) -> f64 {
+        kinetic_energy(&self.bodies, &self.body_props)
+    }
+
+    /// Elastic energy stored in links and contacts (J).
+    pub fn strain_energy(&self) -> f64 {
+        let laws = &self.laws;
+        let links: Vec<f64> = self
+            .links
+            .par_chunks(CHUNK)
+            .map(|c| {
+                c.iter()
+                    .map(|l| l.stored_energy(&laws.link[l.kind as usize]))
+                    .sum()
+            })
+            .collect();
+        let contacts: Vec<f64> = self
+            .contacts
+            .par_chunks(CHUNK)
+            .map(|c| {
+                c.iter()
+                    .map(|x| x.stored_energy(&laws.contact[x.law as usize]))
+                    .sum()
+            })
+            .collect();
+        links.iter().chain(&contacts).sum()
+    }
+
+    pub fn energy_report(&self) -> EnergyReport {
+        EnergyReport::new(&self.ledger, self.strain_energy(), self.kinetic_energy())
+    }
+
+    /// The forces of the last evaluation: every linked or touching pair as (x_i, x_j, force on j).
+    pub fn pair_forces(&self) -> impl Iterator<Item = (DVec2, DVec2, DVec2)> + '_ {
+        let link_pairs = self
+            .links
+            .iter()
+            .zip(&self.link_forces)
+            .map(|(l, f)| (l.i, l.j, f.force));
+        let contact_pairs = self
+            .contacts
+            .iter()
+            .zip(&self.contact_forces)
+            .map(|(c, f)| (c.i, c.j, f.force));
+        link_pairs
+            .chain(contact_pairs)
+            .map(move |(i, j, f)| (self.positions[i as usize], self.positions[j as usize], -f))
+    }
+
+    pub fn telemetry(&self) -> Telemetry {
+        let travel = self.top_displacement();
+        let spec = &self.params.specimen;
+        Telemetry {
+            step: self.step,
+            sim_time_s: self.time,
+            dt_s: self.dt,
+            top_displacement_mm: travel * 1e3,
+            vertical_strain: travel / spec.diameter_m,
+            horizontal_deformation_mm: self.horizontal_deformation() * 1e3,
+            load_top_n: self.load_top,
+            load_bottom_n: self.load_bottom,
+            peak_load_n: self.peak.load_n,
+            top_displacement_at_peak_mm: self.peak.top_displacement_m * 1e3,
+            its_kpa: indirect_tensile_strength(self.peak.load_n, spec.thickness_m, spec.diameter_m)
+                / 1e3,
+            broken: self.broken,
+            bonds: self.links.len(),
+            stop_reason: self.stop,
+        }
+    }
+
+    pub fn geometry(&self) -> Geometry {
+        Geometry {
+            specimen_diameter_m: self.params.specimen.diameter_m,
+            thickness_m: self.params.specimen.thickness_m,
+            disc_radius_m: self.radius,
+            materials: self.materials.clone(),
+            particle_of: self.particle_of.clone(),
+            bonds: self.links.iter().map(|l| (l.i, l.j)).collect(),
+            bond_kinds: self.links.iter().map(|l| l.kind).collect(),
+            top_strip: self.top_strip.clone(),
+            bottom_strip: self.bottom_strip.clone(),
+        }
+    }
+
+    /// The present positions and bond states.
+    pub fn frame(&self) -> Frame {
+        Frame {
+            step: self.step,
+            sim_time_s: self.time,
+            top_displacement_mm: self.top_displacement() * 1e3,
+            load_top_n: self.load_top,
+            positions: self
+                .positions
+                .iter()
+                .map(|p| [p.x as f32, p.y as f32])
+                .collect(),
+            bond_damage: self
+                .links
+                .iter()
+                .map(|l| {
+                    if l.status == BondStatus::Intact {
+                        l.damage.damage() as f32
+                    } else {
+                        1.0
+                    }
+                })
+                .collect(),
+            bond_status: self.links.iter().map(|l| l.status).collect(),
+            bond_force_n: (0..self.links.len())
+                .map(|k| {
+                    self.link_forces
+                        .get(k)
+                        .map_or(0.0, |f| f.force.length() as f32)
+                })
+                .collect(),
+        }
+    }
+
+    /// The summary of the run so far (normally called once it has ended).
+    pub fn summary(&self, wall_s: f64, config_hash: &str) -> Summary {
+        let spec = &self.params.specimen;
+        let specimen_discs = self.positions.len() - self.top_strip.len() - self.bottom_strip.len();
+        let mass: f64 =
+            self.disc_mass[..specimen_discs].iter().sum::<f64>() / self.params.numerics.mass_scale;
+        let volume =
+            std::f64::consts::PI * spec.diameter_m * spec.diameter_m / 4.0 * spec.thickness_m;
+        Summary {
+            mixture: self.params.mixture.clone(),
+            seed: self.seed,
+            particles: self.positions.len(),
+            bonds: self.links.len(),
+            steps: self.step,
+            dt_s: self.dt,
+            mass_scale: self.params.numerics.mass_scale,
+            sim_time_s: self.time,
+            wall_s,
+            peak_load_n: self.peak.load_n,
+            its_kpa: indirect_tensile_strength(self.peak.load_n, spec.thickness_m, spec.diameter_m)
+                / 1e3,
+            top_displacement_at_peak_mm: self.peak.top_displacement_m * 1e3,
+            horizontal_deformation_at_peak_mm: self.peak.horizontal_deformation_m * 1e3,
+            broken_bonds: self.broken.total(),
+            broken: self.broken,
+            specimen: SpecimenReport {
+                diameter_mm: spec.diameter_m * 1e3,
+                thickness_mm: spec.thickness_m * 1e3,
+                disc_diameter_mm: spec.disc_diameter_m * 1e3,
+                specimen_discs,
+                steel_discs: self.top_strip.len() + self.bottom_strip.len(),
+                aggregate_particles: self.stats.aggregate_particles,
+                aggregate_area_fraction: self.stats.aggregate_fraction,
+                target_aggregate_area_fraction: self.stats.target_aggregate_fraction,
+                mastic_area_fraction: self.stats.mastic_fraction,
+                void_area_fraction: self.stats.void_fraction,
+                mass_kg: mass,
+                bulk_density_kg_m3: mass / volume,
+            },
+            stop_reason: self.stop.unwrap_or(StopReason::UserStop),
+            config_hash: config_hash.to_string(),
+            version: env!("CARGO_PKG_VERSION").to_string(),
+            energy: self.energy_report(),
+            quasi_static: QuasiStaticChecks::from_history(&self.history, &self.peak),
+        }
+    }
+
+    /// The random state, kept so that a restored run is complete.
+    pub fn rng(&self) -> &ChaCha8Rng {
+        &self.rng
+    }
+}
+
+/// Link and contact laws for the parameters (see docs/model.md).
+fn build_laws(
+    params: &ModelParams,
+    r: f64,
+    disc_mass: &[f64],
+    materials: &[Material],
+    dt: f64,
+) -> Laws {
+    let spec = &params.specimen;
+    let num = &params.numerics;
+    let f = &params.fracture;
+    let b = &params.burgers;
+    let d = spec.disc_diameter_m;
+    let t = spec.thickness_m;
+    let area = num.bond_area_factor * d * t;
+    let shear_ratio = f.ks0_pa_per_m / f.kn0_pa_per_m;
+    let mass_of = |m: Material| {
+        materials
+            .iter()
+            .zip(disc_mass)
+            .find(|(x, _)| **x == m)
+            .map_or(0.0, |(_, &mass)| mass)
+    };
+    let m_mastic = mass_of(Material::Mastic);
+    let m_aggregate = mass_of(Material::Aggregate).max(m_mastic);
+    let zeta = num.contact_damping_ratio;
+
+    let link_law = |kind: LinkKind| {
+        // Length of mastic in the connector: a full disc diameter between two mastic discs,
+        // one radius between mastic and a (rigid) aggregate.
+        let mastic_length = match kind {
+            LinkKind::MasticMastic => d,
+            LinkKind::MasticAggregate => r,
+        };
+        let k_n = match num.stiffness_reading {
+            StiffnessReading::Modulus => b.e1_pa / mastic_length,
+            StiffnessReading::Literal => f.kn0_pa_per_m,
+        } * area;
+        let k_s = k_n * shear_ratio;
+        let bond = CohesiveLaw::new(
+            (k_n, k_s),
+            (f.sn_max_pa * area, f.ss_max_pa * area),
+            (f.gn_j_per_m2 * area, f.gs_j_per_m2 * area),
+            num.mixed_mode,
+            num.bond_compression,
+        );
+        let per_length = area / mastic_length;
+        let burgers_normal = BurgersElement::new(
+            b.e1_pa * per_length,
+            b.eta1_pa_s * per_length,
+            b.e2_pa * per_length,
+            b.eta2_pa_s * per_length,
+            dt,
+        );
+        let burgers_shear = burgers_normal.scaled(shear_ratio);
+        let m_eff = match kind {
+            LinkKind::MasticMastic => 0.5 * m_mastic,
+            LinkKind::MasticAggregate => m_mastic * m_aggregate / (m_mastic + m_aggregate),
+        };
+        LinkLaw {
+            bond,
+            damping_normal: 2.0 * zeta * (m_eff * (k_n + burgers_normal.k_m)).sqrt(),
+            damping_shear: 2.0 * zeta * (m_eff * (k_s + burgers_shear.k_m)).sqrt(),
+            burgers_normal,
+            burgers_shear,
+            friction: num.friction,
+        }
+    };
+    let link = [
+        link_law(LinkKind::MasticMastic),
+        link_law(LinkKind::MasticAggregate),
+    ];
+
+    let elastic = |m: Material| match m {
+        Material::Aggregate => (params.aggregate.youngs_pa, params.aggregate.poisson),
+        Material::Mastic => (b.e1_pa, 0.35),
+        Material::Steel => (params.steel.youngs_pa, params.steel.poisson),
+    };
+    let mass = |m: Material| match m {
+        Material::Aggregate => m_aggregate,
+        Material::Mastic => m_mastic,
+        // The strips are kinematic: the specimen disc's own mass is the effective mass.
+        Material::Steel => f64::INFINITY,
+    };
+    let reference_force = reference_contact_force(params);
+    let contact_law = |a: Material, c: Material| {
+        let (ea, na) = elastic(a);
+        let (ec, nc) = elastic(c);
+        let hertz = HertzLaw::new(ea, na, ec, nc, r, r);
+        let (ma, mc) = (mass(a), mass(c));
+        let m_eff = if ma.is_infinite() {
+            mc
+        } else if mc.is_infinite() {
+            ma
+        } else {
+            ma * mc / (ma + mc)
+        };
+        let burgers = (num.mastic_steel_law == MasticSteelLaw::Burgers
+            && ((a, c) == (Material::Mastic, Material::Steel)
+                || (a, c) == (Material::Steel, Material::Mastic)))
+            .then(|| link[0].burgers_normal.scaled(2.0));
+        ContactLaw {
+            hertz,
+            k_s: shear_ratio * hertz.stiffness_at_force(reference_force),
+            friction: num.friction,
+            damping_factor: 2.0 * zeta * m_eff.sqrt(),
+            burgers,
+        }
+    };
+    use Material::*;
+    let contact = [
+        contact_law(Aggregate, Aggregate),
+        contact_law(Aggregate, Mastic),
+        contact_law(Aggregate, Steel),
+        contact_law(Mastic, Mastic),
+        contact_law(Mastic, Steel),
+        contact_law(Steel, Steel),
+    ];
+    Laws { link, contact }
+}
+
+/// The largest force a contact is expected to carry (N): four bond strengths. Hertz contacts
+/// stiffen with load, so the time step uses their stiffness at this force.
+fn reference_contact_force(params: &ModelParams) -> f64 {
+    let spec = &params.specimen;
+    4.0 * params.fracture.sn_max_pa
+        * params.numerics.bond_area_factor
+        * spec.disc_diameter_m
+        * spec.thickness_m
+}
+
+/// `Δt = safety × min_i √(m_i / Σk_i)`, with `Σk_i` the instantaneous normal stiffness of
+/// disc `i`'s links plus, for each of its six lattice neighbours it is not linked to, the
+/// stiffest contact its material can make. Steel discs are kinematic and set no limit.
+fn stable_time_step(
+    params: &ModelParams,
+    laws: &Laws,
+    materials: &[Material],
+    disc_mass: &[f64],
+    links: &[Link],
+) -> f64 {
+    let n = materials.len();
+    let mut stiffness = vec![0.0; n];
+    let mut linked = vec![0u32; n];
+    for l in links {
+        let k = laws.link[l.kind as usize].normal_stiffness();
+        for disc in [l.i, l.j] {
+            stiffness[disc as usize] += k;
+            linked[disc as usize] += 1;
+        }
+    }
+    let force = reference_contact_force(params);
+    let all = [Material::Aggregate, Material::Mastic, Material::Steel];
+    let contact_stiffness = |m: Material| {
+        all.iter()
+            .map(|&o| {
+                laws.contact[contact_law_index(m, o) as usize]
+                    .hertz
+                    .stiffness_at_force(force)
+            })
+            .fold(0.0, f64::max)
+    };
+    let mut dt = f64::INFINITY;
+    for i in 0..n {
+        if materials[i] == Material::Steel {
+            continue;
+        }
+        let free = 6u32.saturating_sub(linked[i]).max(1) as f64;
+        let k = stiffness[i] + free * contact_stiffness(materials[i]);
+        dt = dt.min((disc_mass[i] / k).sqrt());
+    }
+    params.numerics.time_step_safety * dt
+}

@@ -1,0 +1,153 @@
+//! `itsdem simulate`: one test in the foreground, from the specimen to the stop rule.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+
+use crate::config::Config;
+use crate::model::measure::Summary;
+use crate::model::Simulation;
+use crate::output;
+
+#[derive(Debug, clap::Args)]
+pub struct SimulateArgs {
+    /// Config file (e.g. configs/mdc19.toml).
+    pub config: PathBuf,
+    /// Seed of the specimen (default: the config's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Output folder (default: out/CONFIG-sSEED).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Stop after this many steps.
+    #[arg(long)]
+    pub max_steps: Option<u64>,
+    /// Print summary.json on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Builds the simulation a config and seed describe.
+pub fn build(config: &Config, seed: u64) -> Result<Simulation> {
+    Simulation::new(&config.to_params(), seed).context("cannot build the specimen")
+}
+
+/// Default output folder for a config and seed.
+pub fn default_out_dir(config_path: &Path, seed: u64) -> PathBuf {
+    let stem = config_path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "run".into());
+    PathBuf::from("out").join(format!("{stem}-s{seed}"))
+}
+
+/// Steps `sim` to its end, calling `progress` about twice a second; writes frames to `out`.
+pub fn run_to_end(
+    sim: &mut Simulation,
+    out: &Path,
+    mut progress: impl FnMut(&Simulation, f64),
+) -> Result<f64> {
+    let start = Instant::now();
+    let mut last = Instant::now();
+    while !sim.is_finished() {
+        sim.advance(200);
+        for frame in sim.take_frames() {
+            output::write_frame(out, &frame)?;
+        }
+        if last.elapsed().as_secs_f64() > 0.5 {
+            progress(sim, start.elapsed().as_secs_f64());
+            last = Instant::now();
+        }
+    }
+    Ok(start.elapsed().as_secs_f64())
+}
+
+/// Writes history.csv and summary.json of a finished run.
+pub fn write_results(
+    sim: &Simulation,
+    out: &Path,
+    config: &Config,
+    wall_s: f64,
+) -> Result<Summary> {
+    let summary = sim.summary(wall_s, &config.hash());
+    output::write_history(out, sim.history())?;
+    output::write_summary(out, &summary)?;
+    Ok(summary)
+}
+
+pub fn progress_line(sim: &Simulation, wall_s: f64) -> String {
+    let t = sim.telemetry();
+    format!(
+        "step {:>9}  travel {:7.4} mm  load {:8.2} N  peak {:8.2} N  broken {:6}  {:8.0} steps/s",
+        t.step,
+        t.top_displacement_mm,
+        t.load_top_n,
+        t.peak_load_n,
+        t.broken.total(),
+        t.step as f64 / wall_s.max(1e-9),
+    )
+}
+
+pub fn simulate(args: SimulateArgs) -> Result<()> {
+    let config = Config::load(&args.config)?;
+    let seed = args.seed.unwrap_or(config.seed);
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| default_out_dir(&args.config, seed));
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("cannot create output folder {}", out.display()))?;
+    output::write_atomic(&out.join(output::CONFIG_FILE), config.to_toml().as_bytes())?;
+    let mut sim = build(&config, seed)?;
+    sim.set_max_steps(args.max_steps);
+    let s = &sim.stats;
+    eprintln!(
+        "{} seed {}: {} discs ({} aggregate in {} particles, {} mastic, {} steel), {} bonds, dt {:.3e} s",
+        config.mixture,
+        seed,
+        sim.disc_count(),
+        s.aggregate_discs,
+        s.aggregate_particles,
+        s.mastic_discs,
+        s.steel_discs,
+        sim.links().len(),
+        sim.dt
+    );
+    if config.output.frame_every_records > 0 {
+        output::write_geometry(&out, &sim.geometry())?;
+    }
+    let tty = std::io::stderr().is_terminal();
+    let mut last_line = 0.0;
+    let wall = run_to_end(&mut sim, &out, |sim, wall| {
+        if tty {
+            eprint!("\r{}", progress_line(sim, wall));
+        } else if wall - last_line > 10.0 {
+            eprintln!("{}", progress_line(sim, wall));
+            last_line = wall;
+        }
+    })?;
+    if tty {
+        eprintln!();
+    }
+    let summary = write_results(&sim, &out, &config, wall)?;
+    eprintln!(
+        "{}: ITS {:.1} kPa (peak {:.2} N at {:.3} mm), {} steps in {:.1} s, stop: {}; results in {}",
+        summary.mixture,
+        summary.its_kpa,
+        summary.peak_load_n,
+        summary.top_displacement_at_peak_mm,
+        summary.steps,
+        wall,
+        summary.stop_reason.as_str(),
+        out.display()
+    );
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    }
+    Ok(())
+}
