@@ -3,6 +3,10 @@
 //! checkpoints, a terminal UI and reports.
 
 pub mod config;
+pub mod daemon;
 pub mod model;
 pub mod output;
+pub mod protocol;
+pub mod report;
 pub mod simulate;
+pub mod tui;

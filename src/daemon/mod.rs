@@ -1,0 +1,1 @@
+//! Long runs as daemons: checkpoints, resume, control over a Unix socket.

@@ -1,0 +1,166 @@
+//! The wire protocol between a run's daemon and its clients (`itsdem status`, `attach`, ...):
+//! the one definition of the messages, shared by both sides.
+//!
+//! Frames are length-delimited (a 4-byte big-endian length, then the payload) with at most
+//! [`MAX_FRAME_BYTES`] of payload; each payload is one message in bincode (serde, standard
+//! configuration). A connection opens with [`ClientMessage::Hello`] answered by
+//! [`ServerMessage::Hello`]; a different [`PROTOCOL_VERSION`] gets [`ServerMessage::Error`] and
+//! the connection is closed.
+
+use serde::{Deserialize, Serialize};
+
+use crate::model::links::BondStatus;
+use crate::model::material::Material;
+use crate::model::measure::HistoryRow;
+use crate::model::view::Telemetry;
+
+pub const PROTOCOL_VERSION: u32 = 1;
+/// Largest payload either side accepts (bytes).
+pub const MAX_FRAME_BYTES: usize = 16 * 1024 * 1024;
+
+/// Lifecycle state of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RunState {
+    Running,
+    Paused,
+    Finished,
+    Stopped,
+    /// The daemon is gone without finishing: `itsdem resume NAME` continues it.
+    CrashedResumable,
+}
+
+impl RunState {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            RunState::Running => "running",
+            RunState::Paused => "paused",
+            RunState::Finished => "finished",
+            RunState::Stopped => "stopped",
+            RunState::CrashedResumable => "crashed-resumable",
+        }
+    }
+}
+
+/// What a client asks.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum ClientMessage {
+    Hello {
+        protocol: u32,
+        client: String,
+    },
+    Status,
+    /// Start a stream of [`ServerMessage::Telemetry`], at most one per `interval_ms`, with the
+    /// crack map in every `crack_map_every`-th update (0: never).
+    Subscribe {
+        interval_ms: u32,
+        crack_map_every: u32,
+    },
+    /// One crack map now.
+    CrackMap,
+    Pause,
+    Continue,
+    /// Write a checkpoint now.
+    Save,
+    /// Checkpoint, then end the run with state `stopped`.
+    Stop,
+}
+
+/// The state of a run as its daemon reports it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunStatus {
+    pub name: String,
+    pub mixture: String,
+    pub seed: u64,
+    pub state: RunState,
+    pub telemetry: Telemetry,
+    /// Wall time the run has been stepping, over all its daemons (s).
+    pub wall_s: f64,
+    pub steps_per_s: f64,
+    pub last_checkpoint_age_s: Option<f64>,
+    pub config_hash: String,
+}
+
+/// Bond states and disc positions, for drawing the specimen.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CrackMap {
+    pub specimen_diameter_m: f64,
+    pub disc_radius_m: f64,
+    pub positions: Vec<[f32; 2]>,
+    pub materials: Vec<Material>,
+    pub bonds: Vec<(u32, u32)>,
+    pub bond_status: Vec<BondStatus>,
+    pub bond_damage: Vec<f32>,
+}
+
+/// What the daemon answers or streams.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum ServerMessage {
+    Hello {
+        protocol: u32,
+        version: String,
+        run: String,
+    },
+    Status(RunStatus),
+    /// One streamed update: the status, the history rows recorded since the previous update
+    /// (the whole recent history in the first one) and maybe the crack map.
+    Telemetry {
+        status: RunStatus,
+        recent: Vec<HistoryRow>,
+        crack_map: Option<CrackMap>,
+    },
+    CrackMap(CrackMap),
+    /// A command was carried out.
+    Done {
+        message: String,
+    },
+    Error {
+        message: String,
+    },
+}
+
+fn bincode_config() -> bincode::config::Configuration {
+    bincode::config::standard()
+}
+
+/// Encodes one message as a frame payload.
+pub fn encode<T: Serialize>(message: &T) -> Result<Vec<u8>, bincode::error::EncodeError> {
+    bincode::serde::encode_to_vec(message, bincode_config())
+}
+
+/// Decodes one frame payload; trailing bytes are an error.
+pub fn decode<T: for<'de> Deserialize<'de>>(bytes: &[u8]) -> Result<T, String> {
+    let (message, used) = bincode::serde::decode_from_slice(bytes, bincode_config())
+        .map_err(|e| format!("malformed frame: {e}"))?;
+    if used != bytes.len() {
+        return Err(format!(
+            "malformed frame: {} trailing bytes",
+            bytes.len() - used
+        ));
+    }
+    Ok(message)
+}
+
+/// The length-delimited codec both sides use.
+pub fn codec() -> tokio_util::codec::LengthDelimitedCodec {
+    tokio_util::codec::LengthDelimitedCodec::builder()
+        .max_frame_length(MAX_FRAME_BYTES)
+        .new_codec()
+}
+
+impl CrackMap {
+    /// The crack map of a simulation as it is now.
+    pub fn of(sim: &crate::model::Simulation) -> Self {
+        let geometry = sim.geometry();
+        let frame = sim.frame();
+        CrackMap {
+            specimen_diameter_m: geometry.specimen_diameter_m,
+            disc_radius_m: geometry.disc_radius_m,
+            positions: frame.positions,
+            materials: geometry.materials,
+            bonds: geometry.bonds,
+            bond_status: frame.bond_status,
+            bond_damage: frame.bond_damage,
+        }
+    }
+}

@@ -1,0 +1,1 @@
+//! Post-processing: plots, crack maps, VTK, campaigns.

@@ -1,0 +1,1 @@
+//! `itsdem attach`: the terminal UI.
