@@ -98,7 +98,7 @@ impl Contact {
         let cap = law.friction * normal / law.k_s;
         if trial.abs() > cap {
             let capped = cap.copysign(trial);
-            ledger.friction += 0.5 * law.k_s * (trial * trial - capped * capped);
+            ledger.friction += (law.k_s * capped * (trial - capped)).abs();
             self.slip = capped;
         } else {
             self.slip = trial;

@@ -182,7 +182,7 @@ impl Link {
         let cap = law.friction * (-normal) / k_s;
         if trial.abs() > cap {
             let capped = cap.copysign(trial);
-            ledger.friction += 0.5 * k_s * (trial * trial - capped * capped);
+            ledger.friction += (k_s * capped * (trial - capped)).abs();
             self.slip = capped;
         } else {
             self.slip = trial;

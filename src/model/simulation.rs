@@ -185,11 +185,14 @@ impl Simulation {
         let mut disc_offset = vec![DVec2::ZERO; n];
         for (b, list) in body_members.iter().enumerate() {
             let mass: f64 = list.iter().map(|&i| disc_mass[i as usize]).sum();
-            let centre = list
-                .iter()
-                .map(|&i| disc_mass[i as usize] * specimen.positions[i as usize])
-                .sum::<DVec2>()
-                / mass;
+            let centre = if list.is_empty() {
+                DVec2::ZERO
+            } else {
+                list.iter()
+                    .map(|&i| disc_mass[i as usize] * specimen.positions[i as usize])
+                    .sum::<DVec2>()
+                    / mass
+            };
             let mut inertia = 0.0;
             for &i in list {
                 let offset = specimen.positions[i as usize] - centre;
@@ -692,7 +695,7 @@ impl Simulation {
             self.load_samples = 0;
             self.history.push(row);
             let every = self.params.loading.frame_every_records;
-            if every > 0 && self.history.len() % every as usize == 0 {
+            if every > 0 && self.history.len().is_multiple_of(every as usize) {
                 let frame = self.frame();
                 self.pending_frames.push(frame);
             }
@@ -710,10 +713,9 @@ impl Simulation {
     }
 
     fn horizontal_deformation(&self) -> f64 {
-        let mean = |g: &[u32]| {
-            g.iter().map(|&i| self.positions[i as usize].x).sum::<f64>() / g.len() as f64
-        };
-        mean(&self.right_gauge) - mean(&self.left_gauge) - self.gauge_width0
+        gauge_mean(&self.positions, &self.right_gauge)
+            - gauge_mean(&self.positions, &self.left_gauge)
+            - self.gauge_width0
     }
 
     fn history_row(&self) -> HistoryRow {
@@ -904,6 +906,14 @@ impl Simulation {
     pub fn rng(&self) -> &ChaCha8Rng {
         &self.rng
     }
+}
+
+/// Mean x of a group of gauge discs (0 for an empty group).
+fn gauge_mean(positions: &[DVec2], gauge: &[u32]) -> f64 {
+    if gauge.is_empty() {
+        return 0.0;
+    }
+    gauge.iter().map(|&i| positions[i as usize].x).sum::<f64>() / gauge.len() as f64
 }
 
 /// Link and contact laws for the parameters (see docs/model.md).

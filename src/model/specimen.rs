@@ -254,32 +254,34 @@ pub fn generate(params: &ModelParams, seed: u64) -> Result<Specimen, GenerationE
     let left_gauge = band[..gauge].to_vec();
     let right_gauge = band[band.len() - gauge..].to_vec();
 
-    // Strips: steel discs on an arc with the specimen's curvature, spanning the strip width,
-    // placed so that they just touch the most protruding disc under them.
+    // Strips: steel discs spanning the strip width, curved to the specimen. The discrete
+    // specimen's edge is jagged on the scale of a disc, so each steel disc sits on its own
+    // radius, just touching the specimen disc under it: the strip is seated from the start.
     let half_angle = (params.loading.strip_width_m / (2.0 * radius)).asin();
     let spacing = 0.5 * d;
+    let count = ((2.0 * half_angle * radius / spacing).ceil() as usize).max(1) + 1;
     let mut top_strip = Vec::new();
     let mut bottom_strip = Vec::new();
     for (sign, strip) in [(1.0f64, &mut top_strip), (-1.0f64, &mut bottom_strip)] {
         let axis = std::f64::consts::FRAC_PI_2 * sign;
-        let window = half_angle + d / radius;
-        let reach = positions[..specimen_discs]
-            .iter()
-            .filter(|p| {
-                let a = p.y.atan2(p.x);
-                (a - axis).abs() <= window && p.y * sign > 0.0
-            })
-            .map(|p| p.length())
-            .fold(f64::NAN, f64::max);
-        if reach.is_nan() {
-            return Err(GenerationError::NoStripContact);
-        }
-        let arc_radius = reach + d;
-        let count = ((2.0 * half_angle * arc_radius / spacing).ceil() as usize).max(1) + 1;
         for k in 0..count {
             let a = axis - half_angle + 2.0 * half_angle * k as f64 / (count - 1) as f64;
+            let u = DVec2::new(a.cos(), a.sin());
+            // Smallest radius along u at which a disc touches no specimen disc.
+            let seat = positions[..specimen_discs]
+                .iter()
+                .filter_map(|p| {
+                    let along = p.dot(u);
+                    let across = p.perp_dot(u);
+                    (along > 0.0 && across.abs() < d)
+                        .then(|| along + (d * d - across * across).sqrt())
+                })
+                .fold(f64::NAN, f64::max);
+            if seat.is_nan() {
+                return Err(GenerationError::NoStripContact);
+            }
             strip.push(positions.len() as u32);
-            positions.push(DVec2::new(a.cos(), a.sin()) * arc_radius);
+            positions.push(u * seat);
             materials.push(Material::Steel);
             disc_particle.push(None);
         }

@@ -1,0 +1,32 @@
+//! Shared helpers for the integration tests.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+
+use itsdem::config::Config;
+
+pub fn repo_path(relative: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(relative)
+}
+
+/// The smoke config, parsed.
+pub fn smoke_config() -> Config {
+    Config::load(&repo_path("configs/smoke.toml")).expect("configs/smoke.toml is valid")
+}
+
+/// A purely elastic, homogeneous mastic specimen: no aggregate, no voids, dashpots so slow
+/// that the Burgers element is the Maxwell spring alone, bonds too strong to damage.
+pub fn elastic_config(diameter_mm: f64, strip_width_mm: f64) -> Config {
+    let mut c = smoke_config();
+    c.specimen.diameter_mm = diameter_mm;
+    c.loading.strip_width_mm = strip_width_mm;
+    c.specimen.air_voids_pct = 0.0;
+    c.specimen.aggregate_min_size_mm = 1000.0;
+    c.burgers.eta1_kpa_s = 1e30;
+    c.burgers.eta2_kpa_s = 1e30;
+    c.fracture.sn_max_kpa *= 1e6;
+    c.fracture.gn_kpa_mm *= 1e12;
+    c.fracture.ss_max_kpa *= 1e6;
+    c.fracture.gs_kpa_mm *= 1e12;
+    c
+}

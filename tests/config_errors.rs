@@ -1,0 +1,132 @@
+//! Bad configs give an error that names the file, the field and the problem.
+
+mod common;
+
+use std::path::Path;
+
+use itsdem::config::Config;
+
+fn smoke_text() -> String {
+    std::fs::read_to_string(common::repo_path("configs/smoke.toml")).unwrap()
+}
+
+fn error_of(text: &str) -> String {
+    Config::from_toml(text, Path::new("bad.toml"))
+        .expect_err("the config must be rejected")
+        .to_string()
+}
+
+fn replace_line(text: &str, key: &str, line: &str) -> String {
+    text.lines()
+        .map(|l| {
+            if l.trim_start().starts_with(key) {
+                line
+            } else {
+                l
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn shipped_configs_are_valid() {
+    for name in ["smoke", "mdc19", "msc19", "mam25"] {
+        let path = common::repo_path(&format!("configs/{name}.toml"));
+        Config::load(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+    }
+}
+
+#[test]
+fn missing_field_is_named() {
+    let text = replace_line(&smoke_text(), "sn_max_kpa", "");
+    let e = error_of(&text);
+    assert!(e.contains("bad.toml") && e.contains("sn_max_kpa"), "{e}");
+}
+
+#[test]
+fn non_positive_values_are_named() {
+    for (key, line, field) in [
+        (
+            "kn0_kpa_per_mm",
+            "kn0_kpa_per_mm = -4000",
+            "fracture.kn0_kpa_per_mm",
+        ),
+        ("sn_max_kpa", "sn_max_kpa = 0", "fracture.sn_max_kpa"),
+        (
+            "disc_diameter_mm",
+            "disc_diameter_mm = 0.0",
+            "specimen.disc_diameter_mm",
+        ),
+        ("e1_kpa", "e1_kpa = -1", "burgers.e1_kpa"),
+    ] {
+        let e = error_of(&replace_line(&smoke_text(), key, line));
+        assert!(e.contains(field) && e.contains("positive"), "{e}");
+    }
+}
+
+#[test]
+fn air_voids_of_100_percent_are_rejected() {
+    let e = error_of(&replace_line(
+        &smoke_text(),
+        "air_voids_pct",
+        "air_voids_pct = 100.0",
+    ));
+    assert!(e.contains("specimen.air_voids_pct"), "{e}");
+}
+
+#[test]
+fn non_monotone_gradation_is_rejected() {
+    let e = error_of(&replace_line(
+        &smoke_text(),
+        "passing_pct",
+        "passing_pct = [100.0, 87.5, 90.0, 57.0, 37.0, 19.5, 12.5, 6.0]",
+    ));
+    assert!(e.contains("gradation") && e.contains("monotone"), "{e}");
+}
+
+#[test]
+fn a_specimen_without_discs_is_rejected() {
+    let e = error_of(&replace_line(
+        &smoke_text(),
+        "disc_diameter_mm",
+        "disc_diameter_mm = 40.0",
+    ));
+    assert!(e.contains("specimen.disc_diameter_mm"), "{e}");
+}
+
+#[test]
+fn unknown_fields_and_bad_types_are_reported() {
+    let e = error_of(&format!("{}\nbogus = 1\n", smoke_text()));
+    assert!(e.contains("bogus"), "{e}");
+    let e = error_of(&replace_line(&smoke_text(), "e1_kpa", "e1_kpa = \"stiff\""));
+    assert!(e.contains("e1_kpa"), "{e}");
+}
+
+#[test]
+fn the_command_line_reports_a_bad_config_without_panicking() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.toml");
+    std::fs::write(
+        &path,
+        replace_line(&smoke_text(), "gn_kpa_mm", "gn_kpa_mm = -1"),
+    )
+    .unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_itsdem"))
+        .args(["simulate", path.to_str().unwrap(), "--out"])
+        .arg(dir.path().join("out"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("fracture.gn_kpa_mm") && !stderr.contains("panicked"),
+        "{stderr}"
+    );
+    let missing = std::process::Command::new(env!("CARGO_BIN_EXE_itsdem"))
+        .args(["simulate", "no/such/config.toml"])
+        .output()
+        .unwrap();
+    assert!(!missing.status.success());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("no/such/config.toml"));
+}

@@ -1,0 +1,173 @@
+//! Closed-form checks of the pair kernels, driven through their public step functions.
+
+use glam::DVec2;
+use itsdem::model::contact::burgers::BurgersElement;
+use itsdem::model::contact::cohesive::CohesiveLaw;
+use itsdem::model::contact::hertz::HertzLaw;
+use itsdem::model::contacts::{Contact, ContactLaw};
+use itsdem::model::links::{Kinematics, Link, LinkKind, LinkLaw};
+use itsdem::model::measure::StepDissipation;
+use itsdem::model::params::{BondCompression, MixedMode};
+
+const R: f64 = 0.75e-3;
+const DT: f64 = 1e-7;
+
+fn hertz_contact_law(friction: f64) -> ContactLaw {
+    ContactLaw {
+        hertz: HertzLaw::new(30e9, 0.25, 30e9, 0.25, R, R),
+        k_s: 2e6,
+        friction,
+        damping_factor: 0.0,
+        burgers: None,
+    }
+}
+
+#[test]
+fn two_aggregate_discs_pressed_together_obey_hertz() {
+    let law = hertz_contact_law(0.5);
+    // Independent evaluation of the Hertz sphere formula.
+    let e_star = 30e9 / (2.0 * (1.0 - 0.25 * 0.25));
+    let r_star = R / 2.0;
+    for &overlap in &[1e-7, 1e-6, 5e-6] {
+        let positions = [DVec2::ZERO, DVec2::new(2.0 * R - overlap, 0.0)];
+        let velocities = [DVec2::ZERO; 2];
+        let spins = [0.0; 2];
+        let kin = Kinematics {
+            positions: &positions,
+            velocities: &velocities,
+            spins: &spins,
+            radius: R,
+            dt: DT,
+        };
+        let mut contact = Contact::new(0, 1, 0);
+        let mut ledger = StepDissipation::default();
+        let f = contact.advance(&law, &kin, &mut ledger);
+        let expected = 4.0 / 3.0 * e_star * r_star.sqrt() * overlap.powf(1.5);
+        // Disc 0 is pushed away from disc 1 (towards -x).
+        assert!((f.force.x + expected).abs() < 1e-9 * expected, "{overlap}");
+        assert!(f.force.y.abs() < 1e-12 * expected);
+    }
+}
+
+#[test]
+fn tangential_contact_is_a_spring_up_to_coulomb_friction() {
+    let mu = 0.5;
+    let law = hertz_contact_law(mu);
+    let overlap = 2e-6;
+    let positions = [DVec2::ZERO, DVec2::new(2.0 * R - overlap, 0.0)];
+    let slip_rate = 2.0; // disc 1 slides along +y
+    let velocities = [DVec2::ZERO, DVec2::new(0.0, slip_rate)];
+    let spins = [0.0; 2];
+    let kin = Kinematics {
+        positions: &positions,
+        velocities: &velocities,
+        spins: &spins,
+        radius: R,
+        dt: DT,
+    };
+    let mut contact = Contact::new(0, 1, 0);
+    let mut ledger = StepDissipation::default();
+    let normal = law.hertz.force(overlap);
+    let mut slipped = false;
+    for step in 1..=2000 {
+        let f = contact.advance(&law, &kin, &mut ledger);
+        let elastic = law.k_s * slip_rate * DT * step as f64;
+        let expected = elastic.min(mu * normal);
+        // Disc 0 is dragged along +y by the shear force, which also spins both discs.
+        assert!(
+            (f.force.y - expected).abs() < 1e-9 * expected.max(1e-12),
+            "step {step}"
+        );
+        assert!((f.torque - R * expected).abs() < 1e-9 * R * expected.max(1e-12));
+        slipped |= elastic > mu * normal;
+    }
+    assert!(slipped, "the test must reach the friction limit");
+    assert!(ledger.friction > 0.0);
+}
+
+fn link_law() -> LinkLaw {
+    let k = 3e5;
+    let area = 1.5e-6;
+    LinkLaw {
+        bond: CohesiveLaw::new(
+            (k, 0.5 * k),
+            (1.6e6 * area, 0.8e6 * area),
+            (440.0 * area, 220.0 * area),
+            MixedMode::Coupled,
+            BondCompression::Full,
+        ),
+        burgers_normal: BurgersElement::new(3e5, 800.0, 4e4, 25.0, DT),
+        burgers_shear: BurgersElement::new(1.5e5, 400.0, 2e4, 12.5, DT),
+        damping_normal: 1.0,
+        damping_shear: 1.0,
+        friction: 0.5,
+    }
+}
+
+/// Moves two discs rigidly: translation `v` and rotation `w` about the origin.
+fn rigid_motion_forces(v: DVec2, w: f64) -> f64 {
+    let law = link_law();
+    let mut positions = [DVec2::new(0.3e-3, -0.2e-3), DVec2::ZERO];
+    positions[1] = positions[0] + DVec2::from_angle(0.7) * 2.0 * R;
+    let mut link = Link::new(0, 1, LinkKind::MasticMastic);
+    let mut contact = Contact::new(0, 1, 0);
+    let contact_law = hertz_contact_law(0.5);
+    let mut largest: f64 = 0.0;
+    let mut ledger = StepDissipation::default();
+    let dt = 1e-5;
+    for _ in 0..2000 {
+        let velocities = positions.map(|x| v + w * x.perp());
+        let spins = [w; 2];
+        for x in positions.iter_mut() {
+            // Exact rigid rotation plus translation over the step.
+            let rotated = DVec2::from_angle(w * dt).rotate(*x);
+            *x = rotated + v * dt;
+        }
+        let kin = Kinematics {
+            positions: &positions,
+            velocities: &velocities,
+            spins: &spins,
+            radius: R,
+            dt,
+        };
+        let f = link.advance(&law, &kin, &mut ledger);
+        let g = contact.advance(&contact_law, &kin, &mut ledger);
+        largest = largest
+            .max(f.force.length())
+            .max(f.torque.abs() / R)
+            .max(g.force.length());
+    }
+    largest
+}
+
+#[test]
+fn rigid_translation_or_rotation_creates_no_force() {
+    // A single bond's strength is 2.4 N: demand forces twelve orders of magnitude smaller.
+    assert!(rigid_motion_forces(DVec2::new(0.02, -0.01), 0.0) < 1e-10);
+    assert!(rigid_motion_forces(DVec2::ZERO, 3.0) < 1e-6);
+    assert!(rigid_motion_forces(DVec2::new(-0.01, 0.005), -2.0) < 1e-6);
+}
+
+#[test]
+fn a_stretched_link_pulls_its_discs_together_with_bond_plus_burgers_force() {
+    let law = link_law();
+    let opening = 1e-6;
+    let positions = [DVec2::ZERO, DVec2::new(2.0 * R + opening, 0.0)];
+    let velocities = [DVec2::ZERO; 2];
+    let spins = [0.0; 2];
+    let kin = Kinematics {
+        positions: &positions,
+        velocities: &velocities,
+        spins: &spins,
+        radius: R,
+        dt: DT,
+    };
+    let mut link = Link::new(0, 1, LinkKind::MasticMastic);
+    let mut ledger = StepDissipation::default();
+    let f = link.advance(&law, &kin, &mut ledger);
+    // Elastic bond below onset, plus the Burgers element's response to a sudden elongation.
+    let mut burgers = itsdem::model::contact::burgers::BurgersState::default();
+    law.burgers_normal.advance(&mut burgers, opening);
+    let expected = law.bond.k_n * opening + burgers.force;
+    assert!((f.force.x - expected).abs() < 1e-12 * expected);
+}

@@ -1,0 +1,28 @@
+//! The energy ledger closes on a whole smoke test, to failure.
+
+mod common;
+
+use itsdem::model::measure::StopReason;
+use itsdem::model::Simulation;
+
+#[test]
+fn ledger_closes_within_one_percent_on_the_smoke_test() {
+    let params = common::smoke_config().to_params();
+    let mut sim = Simulation::new(&params, 2).unwrap();
+    sim.advance(u64::MAX);
+    assert_eq!(sim.stop_reason(), Some(StopReason::PostPeak10Pct));
+    let e = sim.energy_report();
+    assert!(e.balance_error < 0.01, "{e:?}");
+    // Fracture took a real share: broken bonds dissipated at least their G·A each.
+    assert!(sim.broken().total() > 0);
+    let f = &params.fracture;
+    let area = params.numerics.bond_area_factor
+        * params.specimen.disc_diameter_m
+        * params.specimen.thickness_m;
+    let least = sim.broken().total() as f64 * f.gn_j_per_m2.min(f.gs_j_per_m2) * area;
+    assert!(e.fracture_j >= 0.99 * least, "{} < {least}", e.fracture_j);
+    // The load fell below a tenth of the peak, after the peak.
+    let last = sim.history().last().unwrap();
+    assert!(last.load_top_n < 0.1 * sim.peak().load_n);
+    assert!(last.step > sim.peak().step);
+}

@@ -1,0 +1,88 @@
+//! Specimen generation: counts, area fractions and seeding.
+
+mod common;
+
+use itsdem::model::material::{volumetrics, Material};
+use itsdem::model::specimen::{generate, hex_lattice};
+
+#[test]
+fn lattice_fills_the_circle_with_the_expected_count() {
+    let (radius, d) = (50.8e-3, 1.5e-3);
+    let sites = hex_lattice(radius, d);
+    // One site per hexagonal cell of area (√3/2) d².
+    let expected = std::f64::consts::PI * radius * radius / (3f64.sqrt() / 2.0 * d * d);
+    assert!(((sites.len() as f64 - expected) / expected).abs() < 0.01);
+    assert!(sites.iter().all(|p| p.length() <= radius));
+    // Nearest neighbours sit exactly one diameter apart.
+    let centre = sites.iter().position(|p| p.length() < 1e-12).unwrap();
+    let neighbours = sites
+        .iter()
+        .filter(|p| (p.distance(sites[centre]) - d).abs() < 1e-9)
+        .count();
+    assert_eq!(neighbours, 6);
+}
+
+#[test]
+fn full_size_specimen_has_the_papers_disc_count_and_fractions() {
+    let config = itsdem::config::Config::load(&common::repo_path("configs/mdc19.toml")).unwrap();
+    let params = config.to_params();
+    let s = generate(&params, 1).unwrap();
+    // The paper's 4180 elements: the lattice plus the strips, before voids are taken out.
+    let total = s.stats.lattice_sites + s.stats.steel_discs;
+    assert!((4100..=4260).contains(&total), "{total}");
+    let v = volumetrics(&params.specimen, params.aggregate.density_kg_m3);
+    assert!((s.stats.target_aggregate_fraction - v.aggregate_fraction).abs() < 1e-12);
+    // Aggregate area within 10 % of the target, voids exact to one disc.
+    let agg = s.stats.aggregate_fraction;
+    assert!(
+        (agg - v.aggregate_fraction).abs() < 0.1 * v.aggregate_fraction,
+        "aggregate {agg} vs target {}",
+        v.aggregate_fraction
+    );
+    let n = s.stats.lattice_sites as f64;
+    assert!((s.stats.void_fraction - params.specimen.air_voids).abs() <= 1.0 / n);
+    let sum = s.stats.aggregate_fraction + s.stats.mastic_fraction + s.stats.void_fraction;
+    assert!((sum - 1.0).abs() < 1e-12);
+    // Materials agree with the counts.
+    let count = |m| s.materials.iter().filter(|x| **x == m).count();
+    assert_eq!(count(Material::Aggregate), s.stats.aggregate_discs);
+    assert_eq!(count(Material::Mastic), s.stats.mastic_discs);
+    assert_eq!(count(Material::Steel), s.stats.steel_discs);
+    // Every aggregate disc belongs to a particle, and particles are numbered densely.
+    let mut seen = vec![false; s.particles as usize];
+    for (m, p) in s.materials.iter().zip(&s.particle_of) {
+        assert_eq!(*m == Material::Aggregate, p.is_some());
+        if let Some(p) = p {
+            seen[*p as usize] = true;
+        }
+    }
+    assert!(seen.iter().all(|x| *x));
+}
+
+#[test]
+fn coarser_gradation_gives_larger_particles() {
+    let config = common::smoke_config();
+    let mut params = config.to_params();
+    params.specimen.diameter_m = 80e-3;
+    let fine = generate(&params, 4).unwrap();
+    // Shift the whole grading curve one sieve coarser.
+    for p in params.specimen.passing.iter_mut().skip(1) {
+        *p *= 0.6;
+    }
+    let coarse = generate(&params, 4).unwrap();
+    let mean_size = |s: &itsdem::model::specimen::Specimen| {
+        s.stats.aggregate_discs as f64 / s.stats.aggregate_particles as f64
+    };
+    assert!(coarse.stats.aggregate_fraction > fine.stats.aggregate_fraction);
+    assert!(mean_size(&coarse) > mean_size(&fine));
+}
+
+#[test]
+fn same_seed_same_specimen_other_seed_other_specimen() {
+    let params = common::smoke_config().to_params();
+    let a = generate(&params, 7).unwrap();
+    let b = generate(&params, 7).unwrap();
+    let c = generate(&params, 8).unwrap();
+    assert_eq!(a, b);
+    assert_ne!(a.materials, c.materials);
+}
