@@ -2,6 +2,7 @@
 //! asphalt mixtures, with the layers that run it for real: configs, outputs, a daemon with
 //! checkpoints, a terminal UI and reports.
 
+pub mod bench;
 pub mod config;
 pub mod daemon;
 pub mod model;

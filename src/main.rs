@@ -2,6 +2,7 @@
 
 use clap::{Parser, Subcommand};
 
+use itsdem::bench::{bench, BenchArgs};
 use itsdem::simulate::{simulate, SimulateArgs};
 
 #[derive(Parser)]
@@ -19,6 +20,8 @@ struct Cli {
 enum Command {
     /// Run one test in the foreground and write history.csv and summary.json.
     Simulate(SimulateArgs),
+    /// Measure stepping speed and memory on a generated specimen.
+    Bench(BenchArgs),
 }
 
 fn init_threads(threads: Option<usize>) -> anyhow::Result<()> {
@@ -37,6 +40,7 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Simulate(args) => init_threads(args.threads).and_then(|_| simulate(args)),
+        Command::Bench(args) => init_threads(args.threads).and_then(|_| bench(args)),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -115,7 +115,7 @@ impl Link {
         let (i, j) = (self.i as usize, self.j as usize);
         let branch = kin.positions[j] - kin.positions[i];
         let distance = branch.length();
-        let n = branch / distance;
+        let n = branch * (1.0 / distance);
         let t = n.perp();
         let dv = kin.velocities[j] - kin.velocities[i];
         let vn = dv.dot(n);

@@ -331,7 +331,7 @@ impl Simulation {
         };
         sim.update_discs();
         sim.rebuild_contacts();
-        sim.evaluate_forces();
+        sim.evaluate_forces(false);
         sim
     }
 
@@ -447,33 +447,32 @@ impl Simulation {
             .zip(props.par_iter())
             .with_min_len(512)
             .for_each(|(b, p)| b.kick_drift(dt, p.is_clump));
-        self.update_discs();
-        if self.needs_rebuild() {
+        if self.update_discs() {
             self.rebuild_contacts();
         }
-        self.evaluate_forces();
-        self.bodies
-            .par_iter_mut()
-            .with_min_len(512)
-            .for_each(|b| b.kick(dt));
+        self.evaluate_forces(true);
         self.time += dt;
         self.step += 1;
         self.measure();
     }
 
-    /// Disc positions, velocities and spins from their bodies.
-    fn update_discs(&mut self) {
+    /// Disc positions, velocities and spins from their bodies. Returns whether some disc
+    /// has moved more than half the skin since the contact list was built.
+    fn update_discs(&mut self) -> bool {
         let bodies = &self.bodies;
         let props = &self.body_props;
         let disc_body = &self.disc_body;
         let offsets = &self.disc_offset;
+        let built_at = &self.built_at;
+        let limit = 0.5 * SKIN * 2.0 * self.radius;
+        let limit2 = limit * limit;
         self.positions
             .par_iter_mut()
             .zip(self.velocities.par_iter_mut())
             .zip(self.spins.par_iter_mut())
             .enumerate()
             .with_min_len(512)
-            .for_each(|(i, ((x, v), w))| {
+            .map(|(i, ((x, v), w))| {
                 let b = disc_body[i] as usize;
                 let body = &bodies[b];
                 if props[b].is_clump || props[b].is_kinematic() {
@@ -485,17 +484,11 @@ impl Simulation {
                     *v = body.velocity;
                 }
                 *w = body.spin;
-            });
-    }
-
-    fn needs_rebuild(&self) -> bool {
-        let limit = 0.5 * SKIN * 2.0 * self.radius;
-        let limit2 = limit * limit;
-        self.positions
-            .par_iter()
-            .zip(self.built_at.par_iter())
-            .with_min_len(1024)
-            .any(|(x, x0)| x.distance_squared(*x0) > limit2)
+                built_at
+                    .get(i)
+                    .is_none_or(|x0| x.distance_squared(*x0) > limit2)
+            })
+            .reduce(|| false, |a, b| a | b)
     }
 
     /// Rebuilds the list of candidate contacts, carrying over the history of pairs that were
@@ -545,8 +538,9 @@ impl Simulation {
         self.neighbour_builds += 1;
     }
 
-    /// Pair forces at the present positions, then each body's resultant and acceleration.
-    fn evaluate_forces(&mut self) {
+    /// Pair forces at the present positions, then each body's resultant and acceleration,
+    /// and, with `kick`, the second half kick of the step.
+    fn evaluate_forces(&mut self, kick: bool) {
         self.link_forces
             .resize(self.links.len(), PairForce::default());
         self.contact_forces
@@ -660,6 +654,9 @@ impl Simulation {
                     }
                     body.acceleration = force * p.inv_mass;
                     body.angular_acceleration = torque * p.inv_inertia;
+                    if kick {
+                        body.kick(dt);
+                    }
                 }
                 damping
             })

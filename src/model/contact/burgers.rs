@@ -29,6 +29,8 @@ pub struct BurgersElement {
     d: f64,
     b_over_a: f64,
     h_over_a: f64,
+    maxwell_loss: f64,
+    kelvin_loss: f64,
 }
 
 /// The history of one Burgers element: its force and the Kelvin elongation.
@@ -58,6 +60,8 @@ impl BurgersElement {
             d,
             b_over_a: b / a,
             h_over_a: h / a,
+            maxwell_loss: dt / (4.0 * c_m),
+            kelvin_loss: c_k / dt,
         }
     }
 
@@ -89,7 +93,7 @@ impl BurgersElement {
         state.kelvin = uk1;
         let duk = uk1 - uk0;
         let sum = f1 + f0;
-        self.dt * sum * sum / (4.0 * self.c_m) + self.c_k * duk * duk / self.dt
+        self.maxwell_loss * sum * sum + self.kelvin_loss * duk * duk
     }
 
     /// Elastic energy stored in the two springs (J).

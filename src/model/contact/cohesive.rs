@@ -34,6 +34,10 @@ pub struct CohesiveLaw {
     pub dsc: f64,
     pub mixed_mode: MixedMode,
     pub compression: BondCompression,
+    inv_dn0: f64,
+    inv_ds0: f64,
+    ratio_cn: f64,
+    ratio_cs: f64,
 }
 
 /// Damage history of one bond.
@@ -84,15 +88,21 @@ impl CohesiveLaw {
         mixed_mode: MixedMode,
         compression: BondCompression,
     ) -> Self {
+        let (dn0, dnc) = (fn_max / k_n, 2.0 * gn_bond / fn_max);
+        let (ds0, dsc) = (fs_max / k_s, 2.0 * gs_bond / fs_max);
         CohesiveLaw {
             k_n,
             k_s,
-            dn0: fn_max / k_n,
-            dnc: 2.0 * gn_bond / fn_max,
-            ds0: fs_max / k_s,
-            dsc: 2.0 * gs_bond / fs_max,
+            dn0,
+            dnc,
+            ds0,
+            dsc,
             mixed_mode,
             compression,
+            inv_dn0: 1.0 / dn0,
+            inv_ds0: 1.0 / ds0,
+            ratio_cn: dnc / dn0,
+            ratio_cs: dsc / ds0,
         }
     }
 
@@ -112,8 +122,8 @@ impl CohesiveLaw {
     #[inline]
     pub fn evaluate(&self, state: &mut BondDamage, dn: f64, ds: f64) -> BondForces {
         let tension = dn.max(0.0);
-        let a_n = tension / self.dn0;
-        let a_s = ds.abs() / self.ds0;
+        let a_n = tension * self.inv_dn0;
+        let a_s = ds.abs() * self.inv_ds0;
         let (old_n, old_s) = (state.damage_n, state.damage_s);
         match self.mixed_mode {
             MixedMode::Coupled => {
@@ -132,11 +142,11 @@ impl CohesiveLaw {
             MixedMode::Independent => {
                 if a_n > state.kappa_n {
                     state.kappa_n = a_n;
-                    state.damage_n = Self::mode_damage(a_n, self.dnc / self.dn0).max(old_n);
+                    state.damage_n = Self::mode_damage(a_n, self.ratio_cn).max(old_n);
                 }
                 if a_s > state.kappa_s {
                     state.kappa_s = a_s;
-                    state.damage_s = Self::mode_damage(a_s, self.dsc / self.ds0).max(old_s);
+                    state.damage_s = Self::mode_damage(a_s, self.ratio_cs).max(old_s);
                 }
                 if state.damage_n >= 1.0 || state.damage_s >= 1.0 {
                     state.damage_n = 1.0;
@@ -144,9 +154,12 @@ impl CohesiveLaw {
                 }
             }
         }
-        let dissipated = 0.5
-            * ((state.damage_n - old_n) * self.k_n * tension * tension
-                + (state.damage_s - old_s) * self.k_s * ds * ds);
+        let dissipated = if state.damage_n == old_n && state.damage_s == old_s {
+            0.0
+        } else {
+            0.5 * ((state.damage_n - old_n) * self.k_n * tension * tension
+                + (state.damage_s - old_s) * self.k_s * ds * ds)
+        };
         let normal = if dn >= 0.0 {
             (1.0 - state.damage_n) * self.k_n * dn
         } else {
