@@ -395,6 +395,10 @@ impl Simulation {
         &self.velocities
     }
 
+    pub fn spins(&self) -> &[f64] {
+        &self.spins
+    }
+
     pub fn materials(&self) -> &[Material] {
         &self.materials
     }
