@@ -130,9 +130,17 @@ pub struct LoadingConfig {
     /// Strip speed (mm/min); the top strip moves, the bottom one is fixed.
     pub rate_mm_per_min: f64,
     pub strip_width_mm: f64,
+    /// The top strip reaches its rate smoothly over this much travel (mm), as a press does;
+    /// a sudden start rings the specimen.
+    #[serde(default = "default_start_ramp")]
+    pub start_ramp_mm: f64,
     /// Safety stop: the run ends once the top strip has travelled this far (mm).
     #[serde(default = "default_max_travel")]
     pub max_travel_mm: f64,
+}
+
+fn default_start_ramp() -> f64 {
+    0.1
 }
 
 fn default_max_travel() -> f64 {
@@ -345,6 +353,12 @@ impl Config {
         positive("loading.rate_mm_per_min", l.rate_mm_per_min)?;
         positive("loading.strip_width_mm", l.strip_width_mm)?;
         positive("loading.max_travel_mm", l.max_travel_mm)?;
+        if !(l.start_ramp_mm >= 0.0 && l.start_ramp_mm < l.max_travel_mm) {
+            return Err(invalid(
+                "loading.start_ramp_mm",
+                format!("must be in [0, max_travel_mm), got {}", l.start_ramp_mm),
+            ));
+        }
         if l.strip_width_mm >= s.diameter_mm {
             return Err(invalid(
                 "loading.strip_width_mm",
@@ -428,6 +442,7 @@ impl Config {
             steel: solid(&self.steel),
             loading: LoadingParams {
                 rate_m_per_s: self.loading.rate_mm_per_min * MM / 60.0,
+                start_ramp_m: self.loading.start_ramp_mm * MM,
                 strip_width_m: self.loading.strip_width_mm * MM,
                 max_travel_m: self.loading.max_travel_mm * MM,
                 record_every_m: self.output.record_every_mm * MM,

@@ -47,6 +47,11 @@ fn centre_stress_of_an_elastic_specimen_follows_hondros() {
     let [sxx, syy, _] = average_stress(sim.pair_forces(), DVec2::ZERO, rho, thickness);
     let alpha = (params.loading.strip_width_m / d).asin();
     let (hx, hy) = hondros_centre(alpha);
+    eprintln!(
+        "centre stress / (2P/(pi D t)): sigma_xx {:.3} (Hondros {hx:.3}), sigma_yy {:.3} (Hondros {hy:.3})",
+        sxx / nominal,
+        syy / nominal
+    );
     assert!(
         (sxx / nominal - hx).abs() < 0.1 * hx,
         "sigma_xx = {:.3} x 2P/(pi D t), Hondros {hx:.3}",

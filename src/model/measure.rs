@@ -362,8 +362,8 @@ mod tests {
 
     #[test]
     fn its_formula() {
-        // 1 kN on a 101.6 mm x 63.5 mm specimen: 98.7 kPa.
+        // 1 kN on a 101.6 mm x 63.5 mm specimen: 98.676 kPa.
         let its = indirect_tensile_strength(1000.0, 0.0635, 0.1016);
-        assert!((its - 98_672.0).abs() < 1.0);
+        assert!((its - 98_676.26).abs() < 0.01);
     }
 }

@@ -8,6 +8,7 @@ pub mod bodies;
 pub mod contact;
 pub mod contacts;
 pub mod links;
+pub mod loading;
 pub mod material;
 pub mod measure;
 pub mod neighbours;

@@ -88,6 +88,8 @@ pub struct SpecimenParams {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct LoadingParams {
     pub rate_m_per_s: f64,
+    /// Travel over which the top strip accelerates smoothly to its rate (m).
+    pub start_ramp_m: f64,
     pub strip_width_m: f64,
     pub max_travel_m: f64,
     pub record_every_m: f64,

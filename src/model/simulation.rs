@@ -18,6 +18,7 @@ use crate::model::contact::cohesive::CohesiveLaw;
 use crate::model::contact::hertz::HertzLaw;
 use crate::model::contacts::{Contact, ContactLaw};
 use crate::model::links::{BondStatus, Kinematics, Link, LinkKind, LinkLaw, PairForce};
+use crate::model::loading::StripDrive;
 use crate::model::material::{volumetrics, Material};
 use crate::model::measure::{
     indirect_tensile_strength, BrokenCounts, EnergyLedger, EnergyReport, HistoryRow, Peak,
@@ -101,6 +102,9 @@ pub struct Simulation {
 
     step: u64,
     time: f64,
+    drive: StripDrive,
+    /// Top strip travel (m).
+    travel: f64,
     ledger: EnergyLedger,
     broken: BrokenCounts,
     load_top: f64,
@@ -202,14 +206,8 @@ impl Simulation {
                 inertia += 0.5 * m * r * r + m * offset.length_squared();
             }
             let kinematic = b as u32 == top_body || b as u32 == bottom_body;
-            let velocity = if b as u32 == top_body {
-                DVec2::new(0.0, -params.loading.rate_m_per_s)
-            } else {
-                DVec2::ZERO
-            };
             bodies.push(BodyState {
                 position: centre,
-                velocity,
                 rotation: DVec2::X,
                 ..BodyState::default()
             });
@@ -309,6 +307,8 @@ impl Simulation {
             neighbour_builds: 0,
             step: 0,
             time: 0.0,
+            drive: StripDrive::new(params.loading.rate_m_per_s, params.loading.start_ramp_m),
+            travel: 0.0,
             ledger: EnergyLedger::default(),
             broken: BrokenCounts::default(),
             load_top: 0.0,
@@ -419,7 +419,7 @@ impl Simulation {
 
     /// Top strip travel (m).
     pub fn top_displacement(&self) -> f64 {
-        self.params.loading.rate_m_per_s * self.time
+        self.travel
     }
 
     /// Present loads on the top and bottom strips (N).
@@ -445,6 +445,9 @@ impl Simulation {
             return;
         }
         let dt = self.dt;
+        let speed = self.drive.speed(self.time + 0.5 * dt);
+        self.bodies[self.top_body as usize].velocity = DVec2::new(0.0, -speed);
+        self.travel += speed * dt;
         let props = &self.body_props;
         self.bodies
             .par_iter_mut()
@@ -679,7 +682,7 @@ impl Simulation {
     fn measure(&mut self) {
         let top = self.body_force[self.top_body as usize].y;
         let bottom = -self.body_force[self.bottom_body as usize].y;
-        let v = self.params.loading.rate_m_per_s;
+        let v = self.bodies[self.top_body as usize].velocity.y.abs();
         self.ledger.work_in_j += 0.5 * (self.load_top + top) * v * self.dt;
         self.load_top = top;
         self.load_bottom = bottom;

@@ -112,11 +112,12 @@ impl BurgersElement {
 mod tests {
     use super::*;
 
-    /// Drives the element so that its force stays at `force`: each step solves for the
-    /// elongation increment that keeps the force constant (the update is linear in `du`).
+    /// Applies `force` at t = 0 (the Maxwell spring answers at once) and holds it: each step
+    /// solves for the elongation increment that keeps the force constant (the update is
+    /// linear in `du`).
     fn creep(element: &BurgersElement, force: f64, steps: usize) -> (f64, f64) {
-        let mut state = BurgersState::default();
-        let mut u = 0.0;
+        let mut state = BurgersState { force, kelvin: 0.0 };
+        let mut u = force / element.k_m;
         let mut dissipated = 0.0;
         for _ in 0..steps {
             let du = force / element.inv_c
@@ -138,7 +139,7 @@ mod tests {
             let t = steps as f64 * dt;
             let exact = force * e.creep_compliance(t);
             assert!(
-                ((u - exact) / exact).abs() < 2e-3,
+                ((u - exact) / exact).abs() < 1e-4,
                 "t = {t}: {u} vs {exact}"
             );
         }
