@@ -43,7 +43,7 @@ fn centre_stress_of_an_elastic_specimen_follows_hondros() {
     let d = params.specimen.diameter_m;
     let thickness = params.specimen.thickness_m;
     let nominal = 2.0 * p / (std::f64::consts::PI * d * thickness);
-    let rho = 4.0 * params.specimen.disc_diameter_m;
+    let rho = 2.5 * params.specimen.disc_diameter_m;
     let [sxx, syy, _] = average_stress(sim.pair_forces(), DVec2::ZERO, rho, thickness);
     let alpha = (params.loading.strip_width_m / d).asin();
     let (hx, hy) = hondros_centre(alpha);
