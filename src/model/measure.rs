@@ -253,6 +253,8 @@ pub struct Summary {
     pub stop_reason: StopReason,
     pub config_hash: String,
     pub version: String,
+    /// The energy ledger, written at the top level of summary.json.
+    #[serde(flatten)]
     pub energy: EnergyReport,
     pub quasi_static: QuasiStaticChecks,
 }
