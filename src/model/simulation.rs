@@ -428,14 +428,19 @@ impl Simulation {
     }
 
     /// Runs up to `n` steps; stops early when the test ends. Returns the steps taken.
+    ///
+    /// The steps run as one job of the current rayon pool, so that the parallel loops inside
+    /// each step are not handed from a foreign thread to the pool five times a step.
     pub fn advance(&mut self, n: u64) -> u64 {
         let start = self.step;
-        for _ in 0..n {
-            if self.stop.is_some() {
-                break;
+        rayon::scope(|_| {
+            for _ in 0..n {
+                if self.stop.is_some() {
+                    break;
+                }
+                self.step_once();
             }
-            self.step_once();
-        }
+        });
         self.step - start
     }
 
