@@ -16,7 +16,7 @@ use crate::model::params::{
 /// An error in a configuration file, naming the file, the field and the problem.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("cannot read config {path}: {source}")]
+    #[error("cannot read config {path}")]
     Read {
         path: PathBuf,
         source: std::io::Error,
