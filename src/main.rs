@@ -2,6 +2,9 @@
 
 use clap::{Parser, Subcommand};
 
+use itsdem::report::calibrate::{calibrate, CalibrateArgs};
+use itsdem::report::campaign::{campaign, CampaignArgs};
+use itsdem::report::{report, ReportArgs};
 use itsdem::simulate::{simulate, SimulateArgs};
 
 #[derive(Parser)]
@@ -19,6 +22,12 @@ struct Cli {
 enum Command {
     /// Run one test in the foreground and write history.csv and summary.json.
     Simulate(SimulateArgs),
+    /// Plots, crack map, VTK files and summary.md of a finished run.
+    Report(ReportArgs),
+    /// Several seeds of several configs, with the paper's statistics in campaign.md.
+    Campaign(CampaignArgs),
+    /// Fit the global bond area factor of a config to a target mean ITS.
+    Calibrate(CalibrateArgs),
 }
 
 fn init_threads(threads: Option<usize>) -> anyhow::Result<()> {
@@ -37,6 +46,9 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Simulate(args) => init_threads(args.threads).and_then(|_| simulate(args)),
+        Command::Report(args) => report(args),
+        Command::Campaign(args) => campaign(args),
+        Command::Calibrate(args) => calibrate(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

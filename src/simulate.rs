@@ -134,6 +134,8 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
     if tty {
         eprintln!();
     }
+    output::write_geometry(&out, &sim.geometry())?;
+    output::write_frame(&out, &sim.frame())?;
     let summary = write_results(&sim, &out, &config, wall)?;
     eprintln!(
         "{}: ITS {:.1} kPa (peak {:.2} N at {:.3} mm), {} steps in {:.1} s, stop: {}; results in {}",

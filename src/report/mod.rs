@@ -1,1 +1,131 @@
-//! Post-processing: plots, crack maps, VTK, campaigns.
+//! Post-processing: `itsdem report` (plots, crack map, VTK and summary of one run),
+//! `itsdem campaign` (many seeds of many configs, with the paper's statistics) and
+//! `itsdem calibrate` (the one global bond area factor).
+
+pub mod calibrate;
+pub mod campaign;
+pub mod campaign_md;
+pub mod crackmap_svg;
+pub mod lab;
+pub mod plots;
+pub mod run_folder;
+pub mod stats;
+pub mod summary_md;
+pub mod vtk;
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+
+use crate::output;
+use plots::CurveAxis;
+use run_folder::RunData;
+
+pub const LOAD_DEFORMATION_SVG: &str = "load_deformation.svg";
+pub const LOAD_STRAIN_SVG: &str = "load_strain.svg";
+pub const CRACK_MAP_SVG: &str = "crack_map.svg";
+pub const SUMMARY_MD: &str = "summary.md";
+pub const FINAL_VTU: &str = "specimen.vtu";
+pub const FRAMES_PVD: &str = "frames.pvd";
+pub const VTU_FRAMES_DIR: &str = "vtk";
+
+#[derive(Debug, clap::Args)]
+pub struct ReportArgs {
+    /// A run folder (with history.csv and summary.json) or the name of a run under the runs root.
+    pub run_or_folder: PathBuf,
+    /// Where to write the report (default: RUN_FOLDER/report).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Root folder of named runs (default: $ITSDEM_HOME, else ./checkpoints).
+    #[arg(long)]
+    pub dir: Option<PathBuf>,
+}
+
+pub fn report(args: ReportArgs) -> Result<()> {
+    let root = run_folder::runs_root(args.dir.as_deref());
+    let dir = run_folder::resolve(&args.run_or_folder, &root)?;
+    let run = RunData::load(&dir)?;
+    let out = args.out.unwrap_or_else(|| dir.join("report"));
+    let written = write_report(&run, &out)?;
+    eprintln!(
+        "{} seed {}: ITS {:.1} kPa; wrote {} files to {}",
+        run.summary.mixture,
+        run.summary.seed,
+        run.summary.its_kpa,
+        written.len(),
+        out.display()
+    );
+    if run.frames.is_none() {
+        eprintln!("note: {}", no_frames_note(&dir));
+    }
+    Ok(())
+}
+
+fn no_frames_note(dir: &Path) -> String {
+    format!(
+        "{} has no frames/ (geometry.bin and a frame): no crack map and no VTK; \
+         rerun it with a current `itsdem simulate`, which always writes the final frame",
+        dir.display()
+    )
+}
+
+/// Writes the report of `run` into `out`; returns the files written, relative to `out`.
+pub fn write_report(run: &RunData, out: &Path) -> Result<Vec<String>> {
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("cannot create report folder {}", out.display()))?;
+    let mut written = Vec::new();
+    let mut write = |name: &str, text: &str| -> Result<()> {
+        let path = out.join(name);
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent)
+                .with_context(|| format!("cannot create {}", parent.display()))?;
+        }
+        output::write_atomic(&path, text.as_bytes())?;
+        written.push(name.to_string());
+        Ok(())
+    };
+    for (name, axis) in [
+        (LOAD_DEFORMATION_SVG, CurveAxis::VerticalDeformation),
+        (LOAD_STRAIN_SVG, CurveAxis::VerticalStrain),
+    ] {
+        write(
+            name,
+            &plots::load_curve_svg(&run.history, &run.summary, axis)?,
+        )?;
+    }
+    if let Some((geometry, frames)) = &run.frames {
+        let last = frames
+            .last()
+            .expect("RunData keeps frames only when there are some");
+        let caption = crackmap_svg::MapCaption {
+            mixture: &run.summary.mixture,
+            seed: run.summary.seed,
+        };
+        write(
+            CRACK_MAP_SVG,
+            &crackmap_svg::crack_map_svg(geometry, last, &caption),
+        )?;
+        write(FINAL_VTU, &vtk::vtu(geometry, last))?;
+        if frames.len() > 1 {
+            let mut entries = Vec::new();
+            for frame in frames {
+                let name = format!("{VTU_FRAMES_DIR}/{:012}.vtu", frame.step);
+                write(&name, &vtk::vtu(geometry, frame))?;
+                entries.push((frame.sim_time_s, name));
+            }
+            write(FRAMES_PVD, &vtk::pvd(&entries))?;
+        }
+    }
+    let note = run.frames.is_none().then(|| no_frames_note(&run.dir));
+    let mut listed = written.clone();
+    listed.retain(|name| !name.starts_with(VTU_FRAMES_DIR));
+    let files = summary_md::ReportFiles {
+        written: &listed,
+        vtu_frames: written.len() - listed.len(),
+        missing_frames_note: note.as_deref(),
+    };
+    let md = summary_md::summary_md(&run.summary, &run.history, &files);
+    output::write_atomic(&out.join(SUMMARY_MD), md.as_bytes())?;
+    written.push(SUMMARY_MD.to_string());
+    Ok(written)
+}

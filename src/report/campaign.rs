@@ -1,0 +1,386 @@
+//! `itsdem campaign`: several seeds of several configs, a few at a time, each specimen in its
+//! own folder exactly as `itsdem simulate` writes it, then campaign.csv and campaign.md.
+//!
+//! Each job runs in this process on its own rayon pool: the engine gives bit-identical results
+//! on any thread count, so a specimen here equals `itsdem simulate CONFIG --seed N`. A specimen
+//! whose summary.json exists, parses and carries the config's hash and the seed is finished
+//! and is not run again, so an interrupted campaign resumes where it stopped.
+
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use anyhow::{anyhow, bail, Context, Result};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use serde::{Deserialize, Serialize};
+
+use crate::config::Config;
+use crate::model::measure::Summary;
+use crate::model::Simulation;
+use crate::output;
+use crate::report::campaign_md;
+use crate::simulate;
+
+pub const CAMPAIGN_CSV: &str = "campaign.csv";
+pub const CAMPAIGN_MD: &str = "campaign.md";
+
+#[derive(Debug, clap::Args)]
+pub struct CampaignArgs {
+    /// Config files (e.g. configs/mdc19.toml configs/mam25.toml configs/msc19.toml).
+    #[arg(required = true)]
+    pub configs: Vec<PathBuf>,
+    /// Seeds per config: 1..=N.
+    #[arg(long, default_value_t = 3)]
+    pub seeds: u64,
+    /// Specimens run at the same time.
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    /// Worker threads of each job.
+    #[arg(long, default_value_t = 1)]
+    pub threads_per_job: usize,
+    /// Campaign folder: one subfolder per specimen, campaign.csv and campaign.md.
+    #[arg(long, default_value = "out/campaign")]
+    pub out: PathBuf,
+}
+
+/// One specimen to run: a config (as loaded, or changed in memory), a seed and its folder.
+#[derive(Debug, Clone)]
+pub struct Specimen {
+    /// The config file as named on the command line (for campaign.csv).
+    pub config_path: String,
+    pub config: Config,
+    pub seed: u64,
+    pub dir: PathBuf,
+}
+
+impl Specimen {
+    /// Folder name of a specimen: `<config stem>-s<seed>`.
+    pub fn folder_name(stem: &str, seed: u64) -> String {
+        format!("{stem}-s{seed}")
+    }
+
+    /// The summary of this specimen if its folder holds a finished run of the same config and
+    /// seed.
+    pub fn finished_summary(&self) -> Option<Summary> {
+        if !self.dir.join(output::HISTORY_FILE).is_file() {
+            return None;
+        }
+        let summary = output::read_summary(&self.dir.join(output::SUMMARY_FILE)).ok()?;
+        (summary.config_hash == self.config.hash() && summary.seed == self.seed).then_some(summary)
+    }
+}
+
+/// Limits on how specimens run.
+#[derive(Debug, Clone, Copy)]
+pub struct Parallelism {
+    pub jobs: usize,
+    pub threads_per_job: usize,
+}
+
+impl Parallelism {
+    fn check(&self) -> Result<()> {
+        if self.jobs == 0 {
+            bail!("--jobs must be at least 1");
+        }
+        if self.threads_per_job == 0 {
+            bail!("--threads-per-job must be at least 1");
+        }
+        Ok(())
+    }
+}
+
+/// How each specimen of a batch ended up.
+#[derive(Debug)]
+pub struct BatchOutcome {
+    /// Per specimen, in the order given: its summary, or why it failed.
+    pub results: Vec<Result<Summary, String>>,
+    /// Indices of the specimens that were run now (the others were already finished).
+    pub ran: Vec<usize>,
+}
+
+/// Runs the specimens that are not finished yet, `jobs` at a time, with a progress bar.
+pub fn run_specimens(specimens: &[Specimen], parallelism: Parallelism) -> Result<BatchOutcome> {
+    parallelism.check()?;
+    let mut results: Vec<Option<Result<Summary, String>>> = specimens
+        .iter()
+        .map(|s| s.finished_summary().map(Ok))
+        .collect();
+    let todo: VecDeque<usize> = (0..specimens.len())
+        .filter(|&k| results[k].is_none())
+        .collect();
+    let ran: Vec<usize> = todo.iter().copied().collect();
+    let multi = MultiProgress::new();
+    let overall = multi.add(ProgressBar::new(specimens.len() as u64));
+    overall.set_style(ProgressStyle::with_template(
+        "{elapsed_precise} [{bar:30}] {pos}/{len} specimens, ETA {eta}",
+    )?);
+    overall.set_position((specimens.len() - todo.len()) as u64);
+    let reused = specimens.len() - todo.len();
+    if reused > 0 {
+        multi.suspend(|| eprintln!("{reused} specimen(s) already finished: not run again"));
+    }
+    let workers = parallelism.jobs.min(todo.len());
+    let queue = Mutex::new(todo);
+    let finished: Mutex<Vec<(usize, Result<Summary, String>)>> = Mutex::new(Vec::new());
+    std::thread::scope(|scope| -> Result<()> {
+        let handles: Vec<_> = (0..workers)
+            .map(|_| {
+                scope.spawn(|| -> Result<()> {
+                    let pool = rayon::ThreadPoolBuilder::new()
+                        .num_threads(parallelism.threads_per_job)
+                        .build()
+                        .context("cannot start a worker pool")?;
+                    while let Some(k) = lock(&queue).pop_front() {
+                        let specimen = &specimens[k];
+                        let line = multi.add(ProgressBar::new_spinner());
+                        line.set_style(ProgressStyle::with_template("  {msg}")?);
+                        let name = specimen_label(specimen);
+                        line.set_message(format!("{name}: building"));
+                        let outcome = pool.install(|| {
+                            run_guarded(specimen, |sim, wall| {
+                                line.set_message(format!(
+                                    "{name}: {}",
+                                    simulate::progress_line(sim, wall)
+                                ));
+                            })
+                        });
+                        multi.remove(&line);
+                        let message = match &outcome {
+                            Ok(s) => format!(
+                                "{name}: ITS {:.1} kPa, peak {:.2} N at {:.3} mm, {} steps in {:.1} s ({})",
+                                s.its_kpa,
+                                s.peak_load_n,
+                                s.top_displacement_at_peak_mm,
+                                s.steps,
+                                s.wall_s,
+                                s.stop_reason.as_str()
+                            ),
+                            Err(e) => format!("{name}: FAILED: {e}"),
+                        };
+                        multi.suspend(|| eprintln!("{message}"));
+                        overall.inc(1);
+                        lock(&finished).push((k, outcome));
+                    }
+                    Ok(())
+                })
+            })
+            .collect();
+        for handle in handles {
+            handle
+                .join()
+                .map_err(|_| anyhow!("a campaign worker stopped unexpectedly"))??;
+        }
+        Ok(())
+    })?;
+    overall.finish_and_clear();
+    for (k, outcome) in finished.into_inner().unwrap_or_else(|e| e.into_inner()) {
+        results[k] = Some(outcome);
+    }
+    let results = results
+        .into_iter()
+        .map(|r| r.unwrap_or_else(|| Err("not run".to_string())))
+        .collect();
+    Ok(BatchOutcome { results, ran })
+}
+
+fn lock<T>(mutex: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    mutex.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn specimen_label(specimen: &Specimen) -> String {
+    specimen
+        .dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| specimen.dir.display().to_string())
+}
+
+/// Runs one specimen; an error or a panic in the engine becomes this specimen's failure.
+fn run_guarded(
+    specimen: &Specimen,
+    progress: impl FnMut(&Simulation, f64),
+) -> Result<Summary, String> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        run_specimen(specimen, progress)
+    }))
+    .map_err(|panic| {
+        let what = panic
+            .downcast_ref::<String>()
+            .cloned()
+            .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_else(|| "unknown panic".into());
+        format!("the engine panicked: {what}")
+    })?
+    .map_err(|e| format!("{e:#}"))
+}
+
+/// Runs one specimen into its folder, writing what `itsdem simulate` writes.
+pub fn run_specimen(
+    specimen: &Specimen,
+    mut progress: impl FnMut(&Simulation, f64),
+) -> Result<Summary> {
+    let out = &specimen.dir;
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("cannot create output folder {}", out.display()))?;
+    let _ = std::fs::remove_file(out.join(output::SUMMARY_FILE));
+    let stale_frames = out.join(output::FRAMES_DIR);
+    if stale_frames.is_dir() {
+        std::fs::remove_dir_all(&stale_frames)
+            .with_context(|| format!("cannot clear {}", stale_frames.display()))?;
+    }
+    output::write_atomic(
+        &out.join(output::CONFIG_FILE),
+        specimen.config.to_toml().as_bytes(),
+    )?;
+    let mut sim = simulate::build(&specimen.config, specimen.seed)?;
+    output::write_geometry(out, &sim.geometry())?;
+    let wall = simulate::run_to_end(&mut sim, out, |sim, wall| progress(sim, wall))?;
+    output::write_frame(out, &sim.frame())?;
+    simulate::write_results(&sim, out, &specimen.config, wall)
+}
+
+/// One row of campaign.csv.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CampaignRow {
+    pub mixture: String,
+    pub config: String,
+    pub seed: u64,
+    pub its_kpa: f64,
+    pub peak_load_n: f64,
+    pub top_displacement_at_peak_mm: f64,
+    pub steps: u64,
+    pub wall_s: f64,
+    pub stop_reason: String,
+}
+
+impl CampaignRow {
+    pub fn new(specimen: &Specimen, summary: &Summary) -> CampaignRow {
+        CampaignRow {
+            mixture: summary.mixture.clone(),
+            config: specimen.config_path.clone(),
+            seed: specimen.seed,
+            its_kpa: summary.its_kpa,
+            peak_load_n: summary.peak_load_n,
+            top_displacement_at_peak_mm: summary.top_displacement_at_peak_mm,
+            steps: summary.steps,
+            wall_s: summary.wall_s,
+            stop_reason: summary.stop_reason.as_str().to_string(),
+        }
+    }
+}
+
+/// The specimens of a campaign: seeds 1..=`seeds` of each config, in `out`.
+pub fn plan(configs: &[PathBuf], seeds: u64, out: &Path) -> Result<Vec<Specimen>> {
+    if seeds == 0 {
+        bail!("--seeds must be at least 1");
+    }
+    let mut stems: Vec<String> = Vec::new();
+    let mut specimens = Vec::new();
+    for path in configs {
+        let config = Config::load(path)?;
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .ok_or_else(|| anyhow!("{}: not a config file name", path.display()))?;
+        if stems.contains(&stem) {
+            bail!("two configs named `{stem}`: specimen folders would clash (rename one of them)");
+        }
+        stems.push(stem.clone());
+        for seed in 1..=seeds {
+            specimens.push(Specimen {
+                config_path: path.display().to_string(),
+                config: config.clone(),
+                seed,
+                dir: out.join(Specimen::folder_name(&stem, seed)),
+            });
+        }
+    }
+    Ok(specimens)
+}
+
+/// What a campaign did.
+#[derive(Debug)]
+pub struct CampaignOutcome {
+    pub rows: Vec<CampaignRow>,
+    /// Folders of the specimens run now (the others were already finished).
+    pub ran: Vec<PathBuf>,
+    /// Specimens that failed, with the reason.
+    pub failed: Vec<(PathBuf, String)>,
+}
+
+/// Plans, runs and tabulates a campaign; campaign.csv and campaign.md cover every finished
+/// specimen even when some failed.
+pub fn run_campaign(args: &CampaignArgs, command_line: &str) -> Result<CampaignOutcome> {
+    let specimens = plan(&args.configs, args.seeds, &args.out)?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create campaign folder {}", args.out.display()))?;
+    let batch = run_specimens(
+        &specimens,
+        Parallelism {
+            jobs: args.jobs,
+            threads_per_job: args.threads_per_job,
+        },
+    )?;
+    let mut rows = Vec::new();
+    let mut failed = Vec::new();
+    for (specimen, result) in specimens.iter().zip(&batch.results) {
+        match result {
+            Ok(summary) => rows.push(CampaignRow::new(specimen, summary)),
+            Err(e) => failed.push((specimen.dir.clone(), e.clone())),
+        }
+    }
+    write_csv(&args.out.join(CAMPAIGN_CSV), &rows)?;
+    let md = campaign_md::campaign_md(
+        &rows,
+        args.seeds,
+        command_line,
+        &crate::report::lab::lab_value,
+    );
+    output::write_atomic(&args.out.join(CAMPAIGN_MD), md.as_bytes())?;
+    Ok(CampaignOutcome {
+        rows,
+        ran: batch
+            .ran
+            .iter()
+            .map(|&k| specimens[k].dir.clone())
+            .collect(),
+        failed,
+    })
+}
+
+pub fn write_csv(path: &Path, rows: &[CampaignRow]) -> Result<()> {
+    let mut writer = csv::Writer::from_writer(Vec::new());
+    for row in rows {
+        writer.serialize(row)?;
+    }
+    let bytes = writer
+        .into_inner()
+        .map_err(|e| anyhow!("cannot write {}: {e}", path.display()))?;
+    output::write_atomic(path, &bytes)
+}
+
+pub fn campaign(args: CampaignArgs) -> Result<()> {
+    let command_line = std::env::args().collect::<Vec<_>>().join(" ");
+    let outcome = run_campaign(&args, &command_line)?;
+    eprintln!(
+        "{} specimens finished ({} run now), {} failed; tables in {} and {}",
+        outcome.rows.len(),
+        outcome.ran.len() - outcome.failed.len(),
+        outcome.failed.len(),
+        args.out.join(CAMPAIGN_CSV).display(),
+        args.out.join(CAMPAIGN_MD).display()
+    );
+    if !outcome.failed.is_empty() {
+        let list: Vec<String> = outcome
+            .failed
+            .iter()
+            .map(|(dir, e)| format!("{}: {e}", dir.display()))
+            .collect();
+        bail!(
+            "{} specimen(s) failed:\n  {}",
+            list.len(),
+            list.join("\n  ")
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,182 @@
+//! summary.md: the figures of one run as a lab engineer reports them.
+
+use std::fmt::Write;
+
+use crate::model::measure::{HistoryRow, Summary};
+
+/// The files `report` wrote next to summary.md, listed at its end.
+pub struct ReportFiles<'a> {
+    pub written: &'a [String],
+    /// How many per-frame .vtu files the report wrote in its vtk/ folder.
+    pub vtu_frames: usize,
+    /// Why the crack map and VTK files are missing, if they are.
+    pub missing_frames_note: Option<&'a str>,
+}
+
+/// summary.md of a run.
+pub fn summary_md(summary: &Summary, history: &[HistoryRow], files: &ReportFiles) -> String {
+    let s = summary;
+    let spec = &s.specimen;
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "# {} — seed {}: indirect tensile strength test\n",
+        s.mixture, s.seed
+    );
+    let _ = writeln!(md, "| Quantity | Value |");
+    let _ = writeln!(md, "|---|---|");
+    let rows = [
+        (
+            "Indirect tensile strength, ITS = 2P/(π t D)",
+            format!("**{:.1} kPa**", s.its_kpa),
+        ),
+        ("Peak load P", format!("{:.2} N", s.peak_load_n)),
+        (
+            "Vertical deformation at the peak",
+            format!("{:.4} mm", s.top_displacement_at_peak_mm),
+        ),
+        (
+            "Vertical strain at the peak",
+            format!(
+                "{:.3} %",
+                100.0 * s.top_displacement_at_peak_mm / spec.diameter_mm
+            ),
+        ),
+        (
+            "Horizontal deformation at the peak",
+            format!("{:.4} mm", s.horizontal_deformation_at_peak_mm),
+        ),
+        ("Stop", s.stop_reason.as_str().to_string()),
+        (
+            "Final vertical deformation",
+            history
+                .last()
+                .map_or("-".into(), |r| format!("{:.4} mm", r.top_displacement_mm)),
+        ),
+        (
+            "Specimen",
+            format!(
+                "D = {} mm, t = {} mm, discs of {} mm",
+                spec.diameter_mm, spec.thickness_mm, spec.disc_diameter_mm
+            ),
+        ),
+        (
+            "Discs",
+            format!(
+                "{} in the specimen, {} steel, {} aggregate particles",
+                spec.specimen_discs, spec.steel_discs, spec.aggregate_particles
+            ),
+        ),
+        (
+            "Area fractions",
+            format!(
+                "aggregate {:.1} % (target {:.1} %), mastic {:.1} %, voids {:.1} %",
+                100.0 * spec.aggregate_area_fraction,
+                100.0 * spec.target_aggregate_area_fraction,
+                100.0 * spec.mastic_area_fraction,
+                100.0 * spec.void_area_fraction
+            ),
+        ),
+        (
+            "Bulk density",
+            format!("{:.0} kg/m³", spec.bulk_density_kg_m3),
+        ),
+        ("Bonds", format!("{}", s.bonds)),
+        (
+            "Steps",
+            format!(
+                "{} of {:.3e} s (mass scale {})",
+                s.steps, s.dt_s, s.mass_scale
+            ),
+        ),
+        ("Simulated time", format!("{:.4} s", s.sim_time_s)),
+        ("Wall time", format!("{:.1} s", s.wall_s)),
+        (
+            "Config hash / version",
+            format!("`{}` / {}", s.config_hash, s.version),
+        ),
+    ];
+    for (name, value) in rows {
+        let _ = writeln!(md, "| {name} | {value} |");
+    }
+
+    let b = &s.broken;
+    let _ = writeln!(md, "\n## Broken bonds ({} in all)\n", b.total());
+    let _ = writeln!(md, "| Bond | Tension | Shear | Total |");
+    let _ = writeln!(md, "|---|---:|---:|---:|");
+    let _ = writeln!(
+        md,
+        "| mastic–mastic | {} | {} | {} |",
+        b.mastic_mastic_tension,
+        b.mastic_mastic_shear,
+        b.mastic_mastic()
+    );
+    let _ = writeln!(
+        md,
+        "| mastic–aggregate | {} | {} | {} |",
+        b.mastic_aggregate_tension,
+        b.mastic_aggregate_shear,
+        b.mastic_aggregate()
+    );
+    let _ = writeln!(
+        md,
+        "| all | {} | {} | {} |",
+        b.tension(),
+        b.shear(),
+        b.total()
+    );
+
+    let e = &s.energy;
+    let _ = writeln!(md, "\n## Energy (J)\n");
+    let _ = writeln!(
+        md,
+        "| Work in | Strain | Kinetic | Fracture | Viscous | Damping | Friction | Balance error |"
+    );
+    let _ = writeln!(md, "|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(
+        md,
+        "| {:.4e} | {:.4e} | {:.4e} | {:.4e} | {:.4e} | {:.4e} | {:.4e} | {:.2} % |",
+        e.work_in_j,
+        e.strain_energy_j,
+        e.kinetic_j,
+        e.fracture_j,
+        e.viscous_j,
+        e.damping_j,
+        e.friction_j,
+        100.0 * e.balance_error
+    );
+
+    let q = &s.quasi_static;
+    let _ = writeln!(md, "\n## Quasi-static checks (up to the peak)\n");
+    let _ = writeln!(
+        md,
+        "- largest |top − bottom| load: {:.2} % of the peak",
+        100.0 * q.load_imbalance_vs_peak
+    );
+    let _ = writeln!(
+        md,
+        "- largest |top − bottom| / mean load above 20 % of the peak: {:.2} %",
+        100.0 * q.load_imbalance_above_20pct
+    );
+    let _ = writeln!(
+        md,
+        "- largest kinetic / strain energy above 20 % of the peak: {:.2} %",
+        100.0 * q.kinetic_to_strain_above_20pct
+    );
+
+    let _ = writeln!(md, "\n## Files\n");
+    for file in files.written {
+        let _ = writeln!(md, "- [{file}]({file})");
+    }
+    if files.vtu_frames > 0 {
+        let _ = writeln!(
+            md,
+            "- vtk/: {} frames, one .vtu each, played in order by frames.pvd",
+            files.vtu_frames
+        );
+    }
+    if let Some(note) = files.missing_frames_note {
+        let _ = writeln!(md, "\n{note}");
+    }
+    md
+}
