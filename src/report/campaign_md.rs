@@ -233,3 +233,138 @@ pub fn campaign_md(
     }
     md
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::lab::lab_value;
+
+    fn row(mixture: &str, config: &str, seed: u64, its_kpa: f64) -> CampaignRow {
+        CampaignRow {
+            mixture: mixture.into(),
+            config: config.into(),
+            seed,
+            its_kpa,
+            peak_load_n: 0.0,
+            top_displacement_at_peak_mm: 0.0,
+            steps: 0,
+            wall_s: 0.0,
+            stop_reason: "post_peak_10pct".into(),
+        }
+    }
+
+    /// The cells of the table row that starts with `| name |`.
+    fn cells<'a>(md: &'a str, name: &str) -> Vec<&'a str> {
+        let line = md
+            .lines()
+            .find(|l| l.starts_with(&format!("| {name} |")))
+            .unwrap_or_else(|| panic!("no row `{name}` in\n{md}"));
+        line.trim_matches('|').split('|').map(str::trim).collect()
+    }
+
+    #[test]
+    fn the_papers_table_iii_and_iv_for_mdc19() {
+        let rows = [
+            row("MDC-19", "configs/mdc19.toml", 1, 504.65),
+            row("MDC-19", "configs/mdc19.toml", 2, 570.00),
+            row("MDC-19", "configs/mdc19.toml", 3, 660.47),
+            row("MAM-25", "configs/mam25.toml", 1, 700.0),
+        ];
+        let md = campaign_md(&rows, 3, "itsdem campaign", &lab_value);
+        assert_eq!(
+            cells(&md, "Specimen (seed)"),
+            ["Specimen (seed)", "MDC-19", "MAM-25"]
+        );
+        assert_eq!(cells(&md, "2"), ["2", "570.00", "missing"]);
+        assert_eq!(
+            cells(&md, "Average (kPa)"),
+            ["Average (kPa)", "578.37", "700.00"]
+        );
+        assert_eq!(
+            cells(&md, "Standard deviation (kPa)"),
+            ["Standard deviation (kPa)", "78.25", "n/a"]
+        );
+        assert_eq!(
+            cells(&md, "Coefficient of variation (%)"),
+            ["Coefficient of variation (%)", "13.53", "n/a"]
+        );
+        // (578.37 − 554.57) / 554.57 = +4.29 %.
+        assert_eq!(
+            cells(&md, "MDC-19"),
+            [
+                "MDC-19",
+                "578.37",
+                "13.53",
+                "554.57",
+                "5.58",
+                "+4.29",
+                "578.37 (CV 13.53 %)"
+            ]
+        );
+        assert_eq!(
+            cells(&md, "MAM-25"),
+            ["MAM-25", "700.00", "n/a", "withheld", "withheld", "n/a", "withheld"]
+        );
+        assert!(md.contains("Mixtures: MDC-19 (n = 1)"), "{md}");
+        assert!(md.contains("Σ(lab − mean(lab))²"), "{md}");
+        assert!(md.contains(": n/a (one mixture)"), "{md}");
+        assert!(
+            md.contains("MAPE = mean of |sim − lab| / lab × 100: 4.29 %"),
+            "{md}"
+        );
+    }
+
+    #[test]
+    fn r_squared_and_mape_over_three_known_mixtures() {
+        // Lab 100, 200, 300; simulated means 110, 190, 330 (two seeds each, symmetric):
+        // R² = 1 − 1100/20000 = 0.9450, MAPE = (10 + 5 + 10)/3 = 8.33 %.
+        let lab = |m: &str| match m {
+            "A" => LabValue::Known {
+                its_kpa: 100.0,
+                cv_pct: 1.0,
+            },
+            "B" => LabValue::Known {
+                its_kpa: 200.0,
+                cv_pct: 1.0,
+            },
+            "C" => LabValue::Known {
+                its_kpa: 300.0,
+                cv_pct: 1.0,
+            },
+            _ => LabValue::NotInPaper,
+        };
+        let rows = [
+            row("A", "a.toml", 1, 100.0),
+            row("A", "a.toml", 2, 120.0),
+            row("B", "b.toml", 1, 180.0),
+            row("B", "b.toml", 2, 200.0),
+            row("C", "c.toml", 1, 320.0),
+            row("C", "c.toml", 2, 340.0),
+            row("SMOKE", "smoke.toml", 1, 50.0),
+        ];
+        let md = campaign_md(&rows, 2, "itsdem campaign", &lab);
+        assert!(md.contains("Mixtures: A, B, C (n = 3)"), "{md}");
+        assert!(md.contains("over the mixtures' mean ITS: 0.9450"), "{md}");
+        assert!(md.contains("× 100: 8.33 %"), "{md}");
+        assert_eq!(cells(&md, "B")[5], "-5.00");
+        assert_eq!(cells(&md, "SMOKE")[3], "not in the paper");
+    }
+
+    #[test]
+    fn configs_of_one_mixture_are_told_apart() {
+        let rows = [
+            row("MDC-19", "configs/mdc19.toml", 1, 500.0),
+            row("MDC-19", "configs/mdc19-slow.toml", 1, 520.0),
+        ];
+        let md = campaign_md(&rows, 1, "itsdem campaign", &lab_value);
+        assert_eq!(
+            cells(&md, "Specimen (seed)"),
+            [
+                "Specimen (seed)",
+                "MDC-19 (configs/mdc19.toml)",
+                "MDC-19 (configs/mdc19-slow.toml)"
+            ]
+        );
+        assert!(md.contains("(n = 2)"), "{md}");
+    }
+}

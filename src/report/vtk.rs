@@ -121,7 +121,11 @@ fn data_array<T: std::fmt::Display>(
     );
     for (k, v) in values.enumerate() {
         let _ = write!(out, "{v}");
-        out.push(if (k + 1).is_multiple_of(components) { '\n' } else { ' ' });
+        out.push(if (k + 1).is_multiple_of(components) {
+            '\n'
+        } else {
+            ' '
+        });
     }
     out.push_str("</DataArray>\n");
 }
