@@ -190,8 +190,11 @@ fn crack_map_draws_every_disc_and_every_bond_by_state() {
         .any(|n| n.attribute("id") == Some("outline")));
 }
 
-/// The DataArrays of a .vtu by name, as lists of numbers.
-fn vtu_arrays(text: &str) -> (usize, usize, Vec<(String, usize, Vec<f64>)>) {
+/// One DataArray of a .vtu: name, components per tuple, values.
+type VtuArray = (String, usize, Vec<f64>);
+
+/// The point and cell counts of a .vtu and its DataArrays, as lists of numbers.
+fn vtu_arrays(text: &str) -> (usize, usize, Vec<VtuArray>) {
     let doc = roxmltree::Document::parse(text).unwrap();
     let piece = doc.descendants().find(|n| n.has_tag_name("Piece")).unwrap();
     let points: usize = piece.attribute("NumberOfPoints").unwrap().parse().unwrap();
@@ -473,14 +476,22 @@ fn an_interrupted_campaign_resumes_without_redoing_finished_specimens() {
     assert!(first.failed.is_empty());
 
     // A campaign specimen is the `simulate` run of the same config and seed, bit for bit.
-    for file in [output::HISTORY_FILE] {
+    let seed1 = output::read_summary(&s1.join(output::SUMMARY_FILE)).unwrap();
+    let final_frame = |dir: &Path| output::frame_path(dir, seed1.steps);
+    for (ours, theirs) in [
+        (
+            s1.join(output::HISTORY_FILE),
+            smoke_run().join(output::HISTORY_FILE),
+        ),
+        (final_frame(&s1), final_frame(smoke_run())),
+    ] {
         assert_eq!(
-            std::fs::read(s1.join(file)).unwrap(),
-            std::fs::read(smoke_run().join(file)).unwrap(),
-            "{file} of the campaign's seed 1 differs from `itsdem simulate --seed 1`"
+            std::fs::read(&ours).unwrap(),
+            std::fs::read(&theirs).unwrap(),
+            "{} differs from `itsdem simulate --seed 1`",
+            ours.display()
         );
     }
-    let seed1 = output::read_summary(&s1.join(output::SUMMARY_FILE)).unwrap();
     let seed2 = output::read_summary(&s2.join(output::SUMMARY_FILE)).unwrap();
     let reference = output::read_summary(&smoke_run().join(output::SUMMARY_FILE)).unwrap();
     assert_eq!(seed1.its_kpa, reference.its_kpa);
@@ -523,7 +534,7 @@ fn an_interrupted_campaign_resumes_without_redoing_finished_specimens() {
     let s2_history = std::fs::read(s2.join(output::HISTORY_FILE)).unwrap();
     std::fs::remove_file(s2.join(output::SUMMARY_FILE)).unwrap();
     let second = run_campaign(&args, "test").unwrap();
-    assert_eq!(second.ran, [s2.clone()]);
+    assert_eq!(second.ran.as_slice(), std::slice::from_ref(&s2));
     assert_eq!(modified(&s1.join(output::SUMMARY_FILE)), s1_summary_time);
     assert_eq!(modified(&s1.join(output::HISTORY_FILE)), s1_history_time);
     assert_eq!(
