@@ -105,6 +105,17 @@ pub fn write_frame(dir: &Path, frame: &Frame) -> Result<()> {
     write_atomic(&frame_path(dir, frame.step), &bytes)
 }
 
+/// Removes the frames/ folder a previous run left in `dir`, so that its frames do not mix with
+/// the next run's.
+pub fn clear_frames(dir: &Path) -> Result<()> {
+    let frames = dir.join(FRAMES_DIR);
+    if frames.is_dir() {
+        std::fs::remove_dir_all(&frames)
+            .with_context(|| format!("cannot clear {}", frames.display()))?;
+    }
+    Ok(())
+}
+
 pub fn read_geometry(dir: &Path) -> Result<Geometry> {
     let path = dir.join(FRAMES_DIR).join(GEOMETRY_FILE);
     let bytes = std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;

@@ -102,6 +102,7 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
         .unwrap_or_else(|| default_out_dir(&args.config, seed));
     std::fs::create_dir_all(&out)
         .with_context(|| format!("cannot create output folder {}", out.display()))?;
+    output::clear_frames(&out)?;
     output::write_atomic(&out.join(output::CONFIG_FILE), config.to_toml().as_bytes())?;
     let mut sim = build(&config, seed)?;
     sim.set_max_steps(args.max_steps);

@@ -298,19 +298,25 @@ fn recorded_frames_become_a_vtu_each_and_a_pvd_collection() {
         .replace("frame_every_records = 0", "frame_every_records = 20");
     std::fs::write(&config, text).unwrap();
     let run = dir.join("run");
-    let out = itsdem(&[
-        "simulate",
-        config.to_str().unwrap(),
-        "--max-steps",
-        "40000",
-        "--threads",
-        "1",
-        "--out",
-        run.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{}", stderr(&out));
+    let simulate = |max_steps: &str| {
+        let out = itsdem(&[
+            "simulate",
+            config.to_str().unwrap(),
+            "--max-steps",
+            max_steps,
+            "--threads",
+            "1",
+            "--out",
+            run.to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{}", stderr(&out));
+    };
+    // A longer run first: the second, shorter one into the same folder must not keep its frames.
+    simulate("50000");
+    simulate("40000");
     let frames = output::read_frames(&run).unwrap();
     assert!(frames.len() > 2, "only {} frames", frames.len());
+    assert_eq!(frames.last().unwrap().step, 40000, "stale frames were kept");
     let report_dir = dir.join("report");
     let out = itsdem(&[
         "report",

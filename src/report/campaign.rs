@@ -223,11 +223,7 @@ pub fn run_specimen(
     std::fs::create_dir_all(out)
         .with_context(|| format!("cannot create output folder {}", out.display()))?;
     let _ = std::fs::remove_file(out.join(output::SUMMARY_FILE));
-    let stale_frames = out.join(output::FRAMES_DIR);
-    if stale_frames.is_dir() {
-        std::fs::remove_dir_all(&stale_frames)
-            .with_context(|| format!("cannot clear {}", stale_frames.display()))?;
-    }
+    output::clear_frames(out)?;
     output::write_atomic(
         &out.join(output::CONFIG_FILE),
         specimen.config.to_toml().as_bytes(),
