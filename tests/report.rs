@@ -480,6 +480,10 @@ fn an_interrupted_campaign_resumes_without_redoing_finished_specimens() {
     let s2 = out.join("smoke-s2");
     assert_eq!(first.ran, [s1.clone(), s2.clone()]);
     assert!(first.failed.is_empty());
+    assert_eq!(
+        first.peak_concurrency, 2,
+        "--jobs 2 runs two specimens at once"
+    );
 
     // A campaign specimen is the `simulate` run of the same config and seed, bit for bit.
     let seed1 = output::read_summary(&s1.join(output::SUMMARY_FILE)).unwrap();
@@ -548,6 +552,7 @@ fn an_interrupted_campaign_resumes_without_redoing_finished_specimens() {
         s2_history
     );
     assert_eq!(second.rows.len(), 2);
+    assert_eq!(second.peak_concurrency, 1);
 
     // A finished campaign runs nothing.
     let third = run_campaign(&args, "test").unwrap();

@@ -8,6 +8,7 @@
 
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 use anyhow::{anyhow, bail, Context, Result};
@@ -96,6 +97,8 @@ pub struct BatchOutcome {
     pub results: Vec<Result<Summary, String>>,
     /// Indices of the specimens that were run now (the others were already finished).
     pub ran: Vec<usize>,
+    /// The most specimens that were running at the same time.
+    pub peak_concurrency: usize,
 }
 
 /// Runs the specimens that are not finished yet, `jobs` at a time, with a progress bar.
@@ -121,6 +124,8 @@ pub fn run_specimens(specimens: &[Specimen], parallelism: Parallelism) -> Result
     }
     let workers = parallelism.jobs.min(todo.len());
     let queue = Mutex::new(todo);
+    let running = AtomicUsize::new(0);
+    let peak_concurrency = AtomicUsize::new(0);
     let finished: Mutex<Vec<(usize, Result<Summary, String>)>> = Mutex::new(Vec::new());
     std::thread::scope(|scope| -> Result<()> {
         let handles: Vec<_> = (0..workers)
@@ -130,12 +135,18 @@ pub fn run_specimens(specimens: &[Specimen], parallelism: Parallelism) -> Result
                         .num_threads(parallelism.threads_per_job)
                         .build()
                         .context("cannot start a worker pool")?;
-                    while let Some(k) = lock(&queue).pop_front() {
+                    loop {
+                        // Its own statement: a guard in the loop head would hold the queue
+                        // locked for the whole run and serialise the jobs.
+                        let next = lock(&queue).pop_front();
+                        let Some(k) = next else { break };
                         let specimen = &specimens[k];
                         let line = multi.add(ProgressBar::new_spinner());
                         line.set_style(ProgressStyle::with_template("  {msg}")?);
                         let name = specimen_label(specimen);
                         line.set_message(format!("{name}: building"));
+                        let now = running.fetch_add(1, Ordering::SeqCst) + 1;
+                        peak_concurrency.fetch_max(now, Ordering::SeqCst);
                         let outcome = pool.install(|| {
                             run_guarded(specimen, |sim, wall| {
                                 line.set_message(format!(
@@ -144,6 +155,7 @@ pub fn run_specimens(specimens: &[Specimen], parallelism: Parallelism) -> Result
                                 ));
                             })
                         });
+                        running.fetch_sub(1, Ordering::SeqCst);
                         multi.remove(&line);
                         let message = match &outcome {
                             Ok(s) => format!(
@@ -180,7 +192,11 @@ pub fn run_specimens(specimens: &[Specimen], parallelism: Parallelism) -> Result
         .into_iter()
         .map(|r| r.unwrap_or_else(|| Err("not run".to_string())))
         .collect();
-    Ok(BatchOutcome { results, ran })
+    Ok(BatchOutcome {
+        results,
+        ran,
+        peak_concurrency: peak_concurrency.into_inner(),
+    })
 }
 
 fn lock<T>(mutex: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
@@ -302,6 +318,8 @@ pub struct CampaignOutcome {
     pub ran: Vec<PathBuf>,
     /// Specimens that failed, with the reason.
     pub failed: Vec<(PathBuf, String)>,
+    /// The most specimens that were running at the same time.
+    pub peak_concurrency: usize,
 }
 
 /// Plans, runs and tabulates a campaign; campaign.csv and campaign.md cover every finished
@@ -341,6 +359,7 @@ pub fn run_campaign(args: &CampaignArgs, command_line: &str) -> Result<CampaignO
             .map(|&k| specimens[k].dir.clone())
             .collect(),
         failed,
+        peak_concurrency: batch.peak_concurrency,
     })
 }
 
