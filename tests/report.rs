@@ -427,8 +427,28 @@ fn bad_input_gets_an_error_naming_the_problem() {
         &["history.csv", "no recorded rows"],
     );
 
-    // A summary that is not one.
+    // Whole again but without frames/: plots and summary.md, and a note instead of a crack map.
     std::fs::write(truncated.join(output::HISTORY_FILE), &history).unwrap();
+    let out = itsdem(&["report", truncated.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stderr(&out).contains("has no frames/"), "{}", stderr(&out));
+    let report_dir = truncated.join("report");
+    assert!(report_dir
+        .join(report_files::LOAD_DEFORMATION_SVG)
+        .is_file());
+    assert!(!report_dir.join(report_files::CRACK_MAP_SVG).exists());
+    let md = std::fs::read_to_string(report_dir.join(report_files::SUMMARY_MD)).unwrap();
+    assert!(md.contains("has no frames/"), "{md}");
+
+    // frames/ without its geometry.
+    std::fs::create_dir_all(truncated.join(output::FRAMES_DIR)).unwrap();
+    assert_clean_error(
+        &itsdem(&["report", truncated.to_str().unwrap()]),
+        &["geometry.bin"],
+    );
+    std::fs::remove_dir_all(truncated.join(output::FRAMES_DIR)).unwrap();
+
+    // A summary that is not one.
     std::fs::write(truncated.join(output::SUMMARY_FILE), "{\"mixture\": 3").unwrap();
     assert_clean_error(
         &itsdem(&["report", truncated.to_str().unwrap()]),
