@@ -375,7 +375,10 @@ pub fn write_csv(path: &Path, rows: &[CampaignRow]) -> Result<()> {
 }
 
 pub fn campaign(args: CampaignArgs) -> Result<()> {
-    let command_line = std::env::args().collect::<Vec<_>>().join(" ");
+    let words: Vec<String> = std::iter::once("itsdem".to_string())
+        .chain(std::env::args().skip(1))
+        .collect();
+    let command_line = words.join(" ");
     let outcome = run_campaign(&args, &command_line)?;
     eprintln!(
         "{} specimens finished ({} run now), {} failed; tables in {} and {}",
