@@ -3,6 +3,9 @@
 use clap::{Parser, Subcommand};
 
 use itsdem::bench::{bench, BenchArgs};
+use itsdem::report::calibrate::{calibrate, CalibrateArgs};
+use itsdem::report::campaign::{campaign, CampaignArgs};
+use itsdem::report::{report, ReportArgs};
 use itsdem::simulate::{simulate, SimulateArgs};
 
 #[derive(Parser)]
@@ -22,6 +25,12 @@ enum Command {
     Simulate(SimulateArgs),
     /// Measure stepping speed and memory on a generated specimen.
     Bench(BenchArgs),
+    /// Plots, crack map, VTK files and summary.md of a finished run.
+    Report(ReportArgs),
+    /// Several seeds of several configs, with the paper's statistics in campaign.md.
+    Campaign(CampaignArgs),
+    /// Fit the global bond area factor of a config to a target mean ITS.
+    Calibrate(CalibrateArgs),
 }
 
 fn init_threads(threads: Option<usize>) -> anyhow::Result<()> {
@@ -41,6 +50,9 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Simulate(args) => init_threads(args.threads).and_then(|_| simulate(args)),
         Command::Bench(args) => init_threads(args.threads).and_then(|_| bench(args)),
+        Command::Report(args) => report(args),
+        Command::Campaign(args) => campaign(args),
+        Command::Calibrate(args) => calibrate(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

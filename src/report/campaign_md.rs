@@ -1,0 +1,370 @@
+//! campaign.md: the campaign's tables, laid out as the paper's Table III (each specimen's ITS,
+//! mean, standard deviation, coefficient of variation per mixture) and Table IV (simulation
+//! against the laboratory), with the agreement over the mixtures whose laboratory ITS is known.
+
+use std::fmt::Write;
+
+use crate::report::campaign::CampaignRow;
+use crate::report::lab::{paper_simulated, LabValue};
+use crate::report::stats::{relative_error_pct, Agreement, SampleStats};
+
+/// The specimens of one config.
+struct Group<'a> {
+    label: String,
+    mixture: &'a str,
+    rows: Vec<&'a CampaignRow>,
+}
+
+impl Group<'_> {
+    fn stats(&self) -> Option<SampleStats> {
+        let values: Vec<f64> = self.rows.iter().map(|r| r.its_kpa).collect();
+        SampleStats::of(&values)
+    }
+}
+
+/// Groups rows by config, in order of first appearance; a mixture shared by several configs
+/// is labelled with the config too.
+fn groups(rows: &[CampaignRow]) -> Vec<Group<'_>> {
+    let mut groups: Vec<(&str, Group)> = Vec::new();
+    for row in rows {
+        match groups.iter_mut().find(|(config, _)| *config == row.config) {
+            Some((_, g)) => g.rows.push(row),
+            None => groups.push((
+                &row.config,
+                Group {
+                    label: row.mixture.clone(),
+                    mixture: &row.mixture,
+                    rows: vec![row],
+                },
+            )),
+        }
+    }
+    let shared: Vec<bool> = groups
+        .iter()
+        .map(|(_, g)| {
+            groups
+                .iter()
+                .filter(|(_, h)| h.mixture == g.mixture)
+                .count()
+                > 1
+        })
+        .collect();
+    groups
+        .into_iter()
+        .zip(shared)
+        .map(|((config, mut g), shared)| {
+            if shared {
+                g.label = format!("{} ({config})", g.mixture);
+            }
+            g
+        })
+        .collect()
+}
+
+fn opt(value: Option<f64>, decimals: usize) -> String {
+    value.map_or("n/a".to_string(), |v| format!("{v:.decimals$}"))
+}
+
+/// campaign.md for the rows of a campaign of seeds 1..=`seeds`; `lab` gives the laboratory
+/// value of a mixture.
+pub fn campaign_md(
+    rows: &[CampaignRow],
+    seeds: u64,
+    command_line: &str,
+    lab: &dyn Fn(&str) -> LabValue,
+) -> String {
+    let groups = groups(rows);
+    let mut md = String::new();
+    let _ = writeln!(md, "# ITS validation campaign\n");
+    let _ = writeln!(
+        md,
+        "Command: `{command_line}` (itsdem {}). {} specimens: seeds 1 to {seeds} of each config.\n",
+        env!("CARGO_PKG_VERSION"),
+        rows.len()
+    );
+
+    let _ = writeln!(
+        md,
+        "## Simulated ITS per specimen (kPa), as the paper's Table III\n"
+    );
+    let _ = write!(md, "| Specimen (seed) |");
+    for g in &groups {
+        let _ = write!(md, " {} |", g.label);
+    }
+    let _ = write!(md, "\n|---|");
+    md.push_str(&"---:|".repeat(groups.len()));
+    md.push('\n');
+    for seed in 1..=seeds {
+        let _ = write!(md, "| {seed} |");
+        for g in &groups {
+            let cell = g
+                .rows
+                .iter()
+                .find(|r| r.seed == seed)
+                .map_or("missing".to_string(), |r| format!("{:.2}", r.its_kpa));
+            let _ = write!(md, " {cell} |");
+        }
+        md.push('\n');
+    }
+    let stats: Vec<Option<SampleStats>> = groups.iter().map(Group::stats).collect();
+    type StatCell = fn(&SampleStats) -> Option<f64>;
+    let stat_rows: [(&str, StatCell); 3] = [
+        ("Average (kPa)", |s| Some(s.mean)),
+        ("Standard deviation (kPa)", |s| s.sd),
+        ("Coefficient of variation (%)", |s| s.cv_pct()),
+    ];
+    for (name, cell) in stat_rows {
+        let _ = write!(md, "| {name} |");
+        for s in &stats {
+            let _ = write!(md, " {} |", opt(s.as_ref().and_then(cell), 2));
+        }
+        md.push('\n');
+    }
+    let _ = writeln!(
+        md,
+        "\nStandard deviation is the sample one (divisor n − 1), as in the paper; \
+         coefficient of variation = SD / mean × 100.\n"
+    );
+
+    let _ = writeln!(
+        md,
+        "## Simulation against the laboratory, as the paper's Table IV\n"
+    );
+    let _ = writeln!(
+        md,
+        "| Mixture | Simulated ITS (kPa) | Simulated CV (%) | Laboratory ITS (kPa) | Laboratory CV (%) | Relative error (%) | Paper's simulated ITS (kPa) |"
+    );
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|");
+    let mut pairs = Vec::new();
+    let mut known_labels = Vec::new();
+    for (g, s) in groups.iter().zip(&stats) {
+        let mean = s.as_ref().map(|s| s.mean);
+        let (lab_its, lab_cv, error) = match lab(g.mixture) {
+            LabValue::Known { its_kpa, cv_pct } => {
+                if let Some(m) = mean {
+                    pairs.push((m, its_kpa));
+                    known_labels.push(g.label.as_str());
+                }
+                (
+                    format!("{its_kpa:.2}"),
+                    format!("{cv_pct:.2}"),
+                    mean.map_or("n/a".into(), |m| {
+                        format!("{:+.2}", relative_error_pct(m, its_kpa))
+                    }),
+                )
+            }
+            LabValue::Withheld => ("withheld".into(), "withheld".into(), "n/a".into()),
+            LabValue::NotInPaper => (
+                "not in the paper".into(),
+                "not in the paper".into(),
+                "n/a".into(),
+            ),
+        };
+        let paper = paper_simulated(g.mixture).map_or_else(
+            || match lab(g.mixture) {
+                LabValue::NotInPaper => "not in the paper".to_string(),
+                _ => "withheld".to_string(),
+            },
+            |(its, cv)| format!("{its:.2} (CV {cv:.2} %)"),
+        );
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {lab_its} | {lab_cv} | {error} | {paper} |",
+            g.label,
+            opt(mean, 2),
+            opt(s.as_ref().and_then(SampleStats::cv_pct), 2)
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nRelative error = (simulated mean − laboratory) / laboratory × 100.\n"
+    );
+
+    let _ = writeln!(
+        md,
+        "## Agreement over the mixtures with a known laboratory ITS\n"
+    );
+    match Agreement::of(&pairs) {
+        None => {
+            let _ = writeln!(
+                md,
+                "No mixture of this campaign has a known laboratory ITS: no R² and no MAPE."
+            );
+        }
+        Some(a) => {
+            let r2 = match a.r_squared_1to1 {
+                Some(r2) => format!("{r2:.4}"),
+                None if a.n == 1 => "n/a (one mixture)".to_string(),
+                None => "n/a (all laboratory values equal)".to_string(),
+            };
+            let _ = writeln!(md, "Mixtures: {} (n = {}).\n", known_labels.join(", "), a.n);
+            let _ = writeln!(
+                md,
+                "- R² against the 1:1 line, R² = 1 − Σ(sim − lab)² / Σ(lab − mean(lab))² over the mixtures' mean ITS: {r2}"
+            );
+            let _ = writeln!(
+                md,
+                "- Mean absolute percentage error, MAPE = mean of |sim − lab| / lab × 100: {:.2} %",
+                a.mape_pct
+            );
+        }
+    }
+
+    let _ = writeln!(md, "\n## Specimens\n");
+    let _ = writeln!(
+        md,
+        "| Mixture | Config | Seed | ITS (kPa) | Peak load (N) | Deformation at peak (mm) | Stop | Steps | Wall (s) |"
+    );
+    let _ = writeln!(md, "|---|---|---:|---:|---:|---:|---|---:|---:|");
+    for r in rows {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {:.2} | {:.2} | {:.4} | {} | {} | {:.1} |",
+            r.mixture,
+            r.config,
+            r.seed,
+            r.its_kpa,
+            r.peak_load_n,
+            r.top_displacement_at_peak_mm,
+            r.stop_reason,
+            r.steps,
+            r.wall_s
+        );
+    }
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::lab::lab_value;
+
+    fn row(mixture: &str, config: &str, seed: u64, its_kpa: f64) -> CampaignRow {
+        CampaignRow {
+            mixture: mixture.into(),
+            config: config.into(),
+            seed,
+            its_kpa,
+            peak_load_n: 0.0,
+            top_displacement_at_peak_mm: 0.0,
+            steps: 0,
+            wall_s: 0.0,
+            stop_reason: "post_peak_10pct".into(),
+        }
+    }
+
+    /// The cells of the table row that starts with `| name |`.
+    fn cells<'a>(md: &'a str, name: &str) -> Vec<&'a str> {
+        let line = md
+            .lines()
+            .find(|l| l.starts_with(&format!("| {name} |")))
+            .unwrap_or_else(|| panic!("no row `{name}` in\n{md}"));
+        line.trim_matches('|').split('|').map(str::trim).collect()
+    }
+
+    #[test]
+    fn the_papers_table_iii_and_iv_for_mdc19() {
+        let rows = [
+            row("MDC-19", "configs/mdc19.toml", 1, 504.65),
+            row("MDC-19", "configs/mdc19.toml", 2, 570.00),
+            row("MDC-19", "configs/mdc19.toml", 3, 660.47),
+            row("MAM-25", "configs/mam25.toml", 1, 700.0),
+        ];
+        let md = campaign_md(&rows, 3, "itsdem campaign", &lab_value);
+        assert_eq!(
+            cells(&md, "Specimen (seed)"),
+            ["Specimen (seed)", "MDC-19", "MAM-25"]
+        );
+        assert_eq!(cells(&md, "2"), ["2", "570.00", "missing"]);
+        assert_eq!(
+            cells(&md, "Average (kPa)"),
+            ["Average (kPa)", "578.37", "700.00"]
+        );
+        assert_eq!(
+            cells(&md, "Standard deviation (kPa)"),
+            ["Standard deviation (kPa)", "78.25", "n/a"]
+        );
+        assert_eq!(
+            cells(&md, "Coefficient of variation (%)"),
+            ["Coefficient of variation (%)", "13.53", "n/a"]
+        );
+        // (578.37 − 554.57) / 554.57 = +4.29 %.
+        assert_eq!(
+            cells(&md, "MDC-19"),
+            [
+                "MDC-19",
+                "578.37",
+                "13.53",
+                "554.57",
+                "5.58",
+                "+4.29",
+                "578.37 (CV 13.53 %)"
+            ]
+        );
+        assert_eq!(
+            cells(&md, "MAM-25"),
+            ["MAM-25", "700.00", "n/a", "withheld", "withheld", "n/a", "withheld"]
+        );
+        assert!(md.contains("Mixtures: MDC-19 (n = 1)"), "{md}");
+        assert!(md.contains("Σ(lab − mean(lab))²"), "{md}");
+        assert!(md.contains(": n/a (one mixture)"), "{md}");
+        assert!(
+            md.contains("MAPE = mean of |sim − lab| / lab × 100: 4.29 %"),
+            "{md}"
+        );
+    }
+
+    #[test]
+    fn r_squared_and_mape_over_three_known_mixtures() {
+        // Lab 100, 200, 300; simulated means 110, 190, 330 (two seeds each, symmetric):
+        // R² = 1 − 1100/20000 = 0.9450, MAPE = (10 + 5 + 10)/3 = 8.33 %.
+        let lab = |m: &str| match m {
+            "A" => LabValue::Known {
+                its_kpa: 100.0,
+                cv_pct: 1.0,
+            },
+            "B" => LabValue::Known {
+                its_kpa: 200.0,
+                cv_pct: 1.0,
+            },
+            "C" => LabValue::Known {
+                its_kpa: 300.0,
+                cv_pct: 1.0,
+            },
+            _ => LabValue::NotInPaper,
+        };
+        let rows = [
+            row("A", "a.toml", 1, 100.0),
+            row("A", "a.toml", 2, 120.0),
+            row("B", "b.toml", 1, 180.0),
+            row("B", "b.toml", 2, 200.0),
+            row("C", "c.toml", 1, 320.0),
+            row("C", "c.toml", 2, 340.0),
+            row("SMOKE", "smoke.toml", 1, 50.0),
+        ];
+        let md = campaign_md(&rows, 2, "itsdem campaign", &lab);
+        assert!(md.contains("Mixtures: A, B, C (n = 3)"), "{md}");
+        assert!(md.contains("over the mixtures' mean ITS: 0.9450"), "{md}");
+        assert!(md.contains("× 100: 8.33 %"), "{md}");
+        assert_eq!(cells(&md, "B")[5], "-5.00");
+        assert_eq!(cells(&md, "SMOKE")[3], "not in the paper");
+    }
+
+    #[test]
+    fn configs_of_one_mixture_are_told_apart() {
+        let rows = [
+            row("MDC-19", "configs/mdc19.toml", 1, 500.0),
+            row("MDC-19", "configs/mdc19-slow.toml", 1, 520.0),
+        ];
+        let md = campaign_md(&rows, 1, "itsdem campaign", &lab_value);
+        assert_eq!(
+            cells(&md, "Specimen (seed)"),
+            [
+                "Specimen (seed)",
+                "MDC-19 (configs/mdc19.toml)",
+                "MDC-19 (configs/mdc19-slow.toml)"
+            ]
+        );
+        assert!(md.contains("(n = 2)"), "{md}");
+    }
+}
