@@ -129,32 +129,37 @@ pub fn calibrate_config(
             trials.len()
         );
         let converged = error_pct.abs() <= args.tolerance_pct;
-        if converged || trials.len() >= args.max_iterations {
-            let best = *trials
-                .iter()
-                .min_by(|a, b| {
-                    (a.mean_its_kpa - target)
-                        .abs()
-                        .total_cmp(&(b.mean_its_kpa - target).abs())
-                })
-                .expect("at least one trial ran");
-            return Ok(Calibration {
-                trials,
-                best,
-                converged,
-            });
+        let stop = if converged {
+            None
+        } else if !(mean_its_kpa.is_finite() && mean_its_kpa > 0.0) {
+            bail!("bond_area_factor {factor} gives a mean ITS of {mean_its_kpa} kPa: nothing to scale from");
+        } else if trials.len() >= args.max_iterations {
+            Some(format!("{} trials run", trials.len()))
+        } else {
+            let next = next_factor(&trials, target);
+            if trials.iter().any(|t| t.factor == next) {
+                Some(format!("the next factor, {next}, was tried already"))
+            } else {
+                factor = next;
+                continue;
+            }
+        };
+        if let Some(why) = stop {
+            eprintln!("stopping: {why}");
         }
-        let next = next_factor(&trials, target);
-        if trials.iter().any(|t| t.factor == next) {
-            eprintln!("the next factor {next} was tried already: stopping");
-            let best = trials[trials.len() - 1];
-            return Ok(Calibration {
-                trials,
-                best,
-                converged: false,
-            });
-        }
-        factor = next;
+        let best = *trials
+            .iter()
+            .min_by(|a, b| {
+                (a.mean_its_kpa - target)
+                    .abs()
+                    .total_cmp(&(b.mean_its_kpa - target).abs())
+            })
+            .expect("at least one trial ran");
+        return Ok(Calibration {
+            trials,
+            best,
+            converged,
+        });
     }
 }
 

@@ -93,10 +93,7 @@ pub fn write_report(run: &RunData, out: &Path) -> Result<Vec<String>> {
             &plots::load_curve_svg(&run.history, &run.summary, axis)?,
         )?;
     }
-    if let Some((geometry, frames)) = &run.frames {
-        let last = frames
-            .last()
-            .expect("RunData keeps frames only when there are some");
+    if let Some((geometry, last)) = run.final_state() {
         let caption = crackmap_svg::MapCaption {
             mixture: &run.summary.mixture,
             seed: run.summary.seed,
@@ -106,15 +103,15 @@ pub fn write_report(run: &RunData, out: &Path) -> Result<Vec<String>> {
             &crackmap_svg::crack_map_svg(geometry, last, &caption),
         )?;
         write(FINAL_VTU, &vtk::vtu(geometry, last))?;
-        if frames.len() > 1 {
-            let mut entries = Vec::new();
-            for frame in frames {
-                let name = format!("{VTU_FRAMES_DIR}/{:012}.vtu", frame.step);
-                write(&name, &vtk::vtu(geometry, frame))?;
-                entries.push((frame.sim_time_s, name));
-            }
-            write(FRAMES_PVD, &vtk::pvd(&entries))?;
+    }
+    if let Some((geometry, frames)) = run.frames.as_ref().filter(|(_, f)| f.len() > 1) {
+        let mut entries = Vec::new();
+        for frame in frames {
+            let name = format!("{VTU_FRAMES_DIR}/{:012}.vtu", frame.step);
+            write(&name, &vtk::vtu(geometry, frame))?;
+            entries.push((frame.sim_time_s, name));
         }
+        write(FRAMES_PVD, &vtk::pvd(&entries))?;
     }
     let note = run.frames.is_none().then(|| no_frames_note(&run.dir));
     let mut listed = written.clone();
