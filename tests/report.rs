@@ -235,7 +235,8 @@ fn vtu_reads_back_with_a_point_per_disc_and_a_cell_per_disc_and_bond() {
     let positions = array("position_m");
     assert_eq!((positions.1, positions.2.len()), (3, 3 * discs));
     for (k, p) in frame.positions.iter().enumerate() {
-        assert_eq!(positions.2[3 * k], f64::from(p[0]));
+        assert_eq!(positions.2[3 * k] as f32, p[0]);
+        assert_eq!(positions.2[3 * k + 1] as f32, p[1]);
         assert_eq!(positions.2[3 * k + 2], 0.0);
     }
     let connectivity = &array("connectivity").2;
@@ -342,7 +343,7 @@ fn recorded_frames_become_a_vtu_each_and_a_pvd_collection() {
         assert_eq!(points, frame.positions.len());
         assert_eq!(cells, frame.positions.len() + frame.bond_status.len());
         let positions = &arrays.iter().find(|a| a.0 == "position_m").unwrap().2;
-        assert_eq!(positions[1], f64::from(frame.positions[0][1]));
+        assert_eq!(positions[1] as f32, frame.positions[0][1]);
     }
 }
 

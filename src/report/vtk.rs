@@ -37,13 +37,10 @@ pub fn vtu(geometry: &Geometry, frame: &Frame) -> String {
     out.push_str("<Points>\n");
     data_array(
         &mut out,
-        "Float64",
+        "Float32",
         "position_m",
         3,
-        frame
-            .positions
-            .iter()
-            .flat_map(|p| [f64::from(p[0]), f64::from(p[1]), 0.0]),
+        frame.positions.iter().flat_map(|p| [p[0], p[1], 0.0]),
     );
     out.push_str("</Points>\n");
 
