@@ -1,6 +1,6 @@
-//! The files a run leaves in its folder: config.toml, history.csv, summary.json and, when
-//! frames are recorded, frames/geometry.bin and frames/STEP.bin. `simulate`, the daemon and
-//! `report` all read and write them through this module.
+//! The files a run leaves in its folder: config.toml, history.csv, summary.json and
+//! frames/: geometry.bin and one STEP.bin per recorded frame (always the final one).
+//! `simulate`, `campaign`, the daemon and `report` all read and write them through this module.
 
 use std::path::{Path, PathBuf};
 
