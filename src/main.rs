@@ -2,6 +2,8 @@
 
 use clap::{Parser, Subcommand};
 
+use itsdem::daemon::{self, LsArgs, NameArgs, ResumeArgs, RunArgs, StatusArgs};
+use itsdem::protocol::ClientMessage;
 use itsdem::simulate::{simulate, SimulateArgs};
 
 #[derive(Parser)]
@@ -19,6 +21,22 @@ struct Cli {
 enum Command {
     /// Run one test in the foreground and write history.csv and summary.json.
     Simulate(SimulateArgs),
+    /// Start a long run as a daemon with periodic checkpoints.
+    Run(RunArgs),
+    /// Continue a run (or every unfinished run) from its newest good checkpoint.
+    Resume(ResumeArgs),
+    /// List the runs with their state.
+    Ls(LsArgs),
+    /// Show one run's state.
+    Status(StatusArgs),
+    /// Pause a running run.
+    Pause(NameArgs),
+    /// Continue a paused run.
+    Continue(NameArgs),
+    /// Write a checkpoint now.
+    Save(NameArgs),
+    /// Checkpoint and end a run (it can be resumed later).
+    Stop(NameArgs),
 }
 
 fn init_threads(threads: Option<usize>) -> anyhow::Result<()> {
@@ -37,6 +55,14 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Simulate(args) => init_threads(args.threads).and_then(|_| simulate(args)),
+        Command::Run(args) => daemon::run(args),
+        Command::Resume(args) => daemon::resume(args),
+        Command::Ls(args) => daemon::ls(args),
+        Command::Status(args) => daemon::status(args),
+        Command::Pause(args) => daemon::command(args, ClientMessage::Pause),
+        Command::Continue(args) => daemon::command(args, ClientMessage::Continue),
+        Command::Save(args) => daemon::command(args, ClientMessage::Save),
+        Command::Stop(args) => daemon::command(args, ClientMessage::Stop),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,1 +1,269 @@
-//! Long runs as daemons: checkpoints, resume, control over a Unix socket.
+//! Long runs as daemons: `itsdem run` starts a detached process per run that checkpoints its
+//! whole state, survives logouts and, through `itsdem resume`, reboots; clients control it
+//! over a Unix socket in the run's folder.
+//!
+//! - [`runfolder`]: the folder of a run, its lock and its record;
+//! - [`checkpoint`]: the checkpoint file format and its rotation;
+//! - [`runner`]: the stepping loop;
+//! - [`server`]: the control socket;
+//! - [`process`]: one daemon process from start to end;
+//! - [`spawn`]: detaching a daemon from the terminal;
+//! - [`client`]: the connection and the client commands.
+
+pub mod checkpoint;
+pub mod client;
+pub mod process;
+pub mod runfolder;
+pub mod runner;
+pub mod server;
+pub mod spawn;
+
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::{bail, Context, Result};
+
+pub use client::{command, ls, status, LsArgs, NameArgs, StatusArgs};
+
+use crate::config::Config;
+use crate::output;
+use crate::protocol::RunState;
+use runfolder::{root, RunFolder, RunRecord};
+
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Config file (e.g. configs/mdc19.toml).
+    pub config: PathBuf,
+    /// Name of the run (default: CONFIG-sSEED).
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Seed of the specimen (default: the config's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Wall time between checkpoints: 30s, 10m, 1h.
+    #[arg(long, default_value = "10m", value_parser = parse_duration)]
+    pub checkpoint_every: Duration,
+    /// End the run after this many steps.
+    #[arg(long)]
+    pub max_steps: Option<u64>,
+    /// Stay attached to the terminal (for systemd and tests).
+    #[arg(long)]
+    pub foreground: bool,
+    /// Folder holding the runs (default: $ITSDEM_HOME, else ./checkpoints).
+    #[arg(long)]
+    pub dir: Option<PathBuf>,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ResumeArgs {
+    /// The run to resume.
+    #[arg(required_unless_present = "all", conflicts_with = "all")]
+    pub name: Option<String>,
+    /// Resume every run that is neither finished nor stopped by its user.
+    #[arg(long)]
+    pub all: bool,
+    /// Worker threads from now on (default: as the run had).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Wall time between checkpoints from now on (default: as the run had).
+    #[arg(long, value_parser = parse_duration)]
+    pub checkpoint_every: Option<Duration>,
+    /// Stay attached to the terminal.
+    #[arg(long, conflicts_with = "all")]
+    pub foreground: bool,
+    /// Folder holding the runs (default: $ITSDEM_HOME, else ./checkpoints).
+    #[arg(long)]
+    pub dir: Option<PathBuf>,
+}
+
+/// Parses a wall time like `30s`, `10m`, `1h` or `1d` (a whole number and a unit).
+pub fn parse_duration(text: &str) -> Result<Duration, String> {
+    let text = text.trim();
+    let split = text
+        .find(|c: char| !c.is_ascii_digit())
+        .ok_or_else(|| format!("{text:?} has no unit; write e.g. 30s, 10m or 1h"))?;
+    let (number, unit) = text.split_at(split);
+    let n: u64 = number
+        .parse()
+        .map_err(|_| format!("{text:?} does not start with a whole number"))?;
+    let seconds = match unit {
+        "s" => 1,
+        "m" => 60,
+        "h" => 3600,
+        "d" => 86400,
+        _ => return Err(format!("{text:?}: unknown unit {unit:?}; use s, m, h or d")),
+    };
+    if n == 0 {
+        return Err(format!("{text:?} must be longer than zero"));
+    }
+    n.checked_mul(seconds)
+        .map(Duration::from_secs)
+        .ok_or_else(|| format!("{text:?} is too long"))
+}
+
+fn check_threads(threads: Option<usize>) -> Result<()> {
+    if threads == Some(0) {
+        bail!("--threads must be at least 1");
+    }
+    Ok(())
+}
+
+fn default_name(config: &Path, seed: u64) -> String {
+    let stem = config
+        .file_stem()
+        .map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
+    format!("{stem}-s{seed}")
+}
+
+/// `itsdem run`: creates the run's folder, then drives it here (`--foreground`) or in a
+/// detached daemon.
+pub fn run(args: RunArgs) -> Result<()> {
+    check_threads(args.threads)?;
+    let config = Config::load(&args.config)?;
+    let seed = args.seed.unwrap_or(config.seed);
+    let name = args
+        .name
+        .clone()
+        .unwrap_or_else(|| default_name(&args.config, seed));
+    let given = std::fs::read(&args.config)
+        .with_context(|| format!("cannot read {}", args.config.display()))?;
+    let folder = RunFolder::create(&root(args.dir.as_deref()), &name)?;
+    output::write_atomic(&folder.config_path(), &given)?;
+    folder.write_record(&RunRecord {
+        name: name.clone(),
+        mixture: config.mixture.clone(),
+        seed,
+        config_hash: config.hash(),
+        threads: args.threads,
+        checkpoint_every_s: args.checkpoint_every.as_secs(),
+        max_steps: args.max_steps,
+        state: RunState::Running,
+        pid: None,
+        status: None,
+    })?;
+    if args.foreground {
+        return process::run_daemon(folder);
+    }
+    let pid = spawn::detach(&folder, &[])?;
+    print_started(&folder, pid);
+    Ok(())
+}
+
+fn print_started(folder: &RunFolder, pid: u32) {
+    println!("{}: daemon pid {pid}", folder.name);
+    println!("  folder  {}", folder.dir.display());
+    let root = folder.dir.parent().unwrap_or(Path::new("."));
+    println!(
+        "  status  itsdem status {} --dir {}",
+        folder.name,
+        root.display()
+    );
+}
+
+/// `itsdem resume`: continues one run, or every run neither finished nor stopped.
+pub fn resume(args: ResumeArgs) -> Result<()> {
+    check_threads(args.threads)?;
+    let root = root(args.dir.as_deref());
+    let Some(name) = &args.name else {
+        return resume_all(&root, &args);
+    };
+    let folder = RunFolder::open(&root, name)?;
+    let mut record = folder.read_record()?;
+    if folder.is_live() {
+        bail!("run {name:?} is already running");
+    }
+    if record.state == RunState::Finished {
+        bail!(
+            "run {name:?} has finished; its results are in {}",
+            folder.dir.display()
+        );
+    }
+    if let Some(threads) = args.threads {
+        record.threads = Some(threads);
+    }
+    if let Some(every) = args.checkpoint_every {
+        record.checkpoint_every_s = every.as_secs();
+    }
+    folder.write_record(&record)?;
+    if args.foreground {
+        return process::run_daemon(folder);
+    }
+    let pid = spawn::detach(&folder, &[])?;
+    print_started(&folder, pid);
+    Ok(())
+}
+
+fn resume_all(root: &Path, args: &ResumeArgs) -> Result<()> {
+    let mut overrides: Vec<OsString> = Vec::new();
+    if let Some(threads) = args.threads {
+        overrides.extend(["--threads".into(), threads.to_string().into()]);
+    }
+    if let Some(every) = args.checkpoint_every {
+        overrides.extend([
+            "--checkpoint-every".into(),
+            format!("{}s", every.as_secs()).into(),
+        ]);
+    }
+    let mut failed = 0;
+    for folder in RunFolder::list(root)? {
+        let record = match folder.read_record() {
+            Ok(record) => record,
+            Err(e) => {
+                eprintln!("{}: skipped: {e:#}", folder.name);
+                failed += 1;
+                continue;
+            }
+        };
+        let state = folder.shown_state(&record);
+        if state != RunState::CrashedResumable {
+            println!("{}: skipped ({})", folder.name, state.as_str());
+            continue;
+        }
+        match spawn::detach(&folder, &overrides) {
+            Ok(pid) => print_started(&folder, pid),
+            Err(e) => {
+                eprintln!("{}: cannot resume: {e:#}", folder.name);
+                failed += 1;
+            }
+        }
+    }
+    if failed > 0 {
+        bail!("{failed} run(s) could not be resumed");
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn durations_parse_with_their_unit() {
+        assert_eq!(parse_duration("30s"), Ok(Duration::from_secs(30)));
+        assert_eq!(parse_duration("10m"), Ok(Duration::from_secs(600)));
+        assert_eq!(parse_duration("1h"), Ok(Duration::from_secs(3600)));
+        assert_eq!(parse_duration("2d"), Ok(Duration::from_secs(172_800)));
+        for bad in [
+            "",
+            "10",
+            "m",
+            "0s",
+            "1.5h",
+            "10 m",
+            "5x",
+            "-1s",
+            "99999999999999999999d",
+        ] {
+            assert!(parse_duration(bad).is_err(), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn the_default_name_is_the_config_and_seed() {
+        assert_eq!(default_name(Path::new("configs/mdc19.toml"), 7), "mdc19-s7");
+    }
+}

@@ -1,0 +1,429 @@
+//! Checkpoint files: the whole [`Simulation`] behind a small header, written atomically, the
+//! last [`KEEP`] kept, verified on load with a fall-back to older ones.
+//!
+//! Layout (integers little-endian):
+//!
+//! | bytes | field |
+//! | --- | --- |
+//! | 8 | magic `ITSDEMCK` |
+//! | 4 | format version (u32) |
+//! | 2 + n | program version (u16 length, UTF-8) |
+//! | 2 + n | config hash (u16 length, UTF-8) |
+//! | 8 | step (u64) |
+//! | 8 | stepping wall time over all daemons (f64) |
+//! | 8 | payload length (u64) |
+//! | 32 | BLAKE3 of the payload |
+//! | 4 | CRC-32 of all the header bytes before it |
+//! | payload | the simulation: bincode 2 (serde, standard configuration) |
+//!
+//! The payload codec belongs to the format version: another codec gets a new version.
+
+use std::path::{Path, PathBuf};
+
+use crate::model::Simulation;
+use crate::output;
+
+pub const MAGIC: [u8; 8] = *b"ITSDEMCK";
+pub const FORMAT_VERSION: u32 = 1;
+/// Checkpoints kept per run.
+pub const KEEP: usize = 3;
+const PREFIX: &str = "checkpoint-";
+const SUFFIX: &str = ".bin";
+/// Suffix given to a checkpoint that failed verification, kept for inspection.
+pub const CORRUPT_SUFFIX: &str = ".corrupt";
+
+/// Why a checkpoint cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("cannot read {path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// The bytes are damaged: truncated, wrong checksum, not a checkpoint.
+    #[error("{path}: corrupt: {reason}")]
+    Corrupt { path: PathBuf, reason: String },
+    /// Intact, but not for this program or this run.
+    #[error("{path}: {reason}")]
+    Incompatible { path: PathBuf, reason: String },
+}
+
+/// What the header says.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Header {
+    pub format_version: u32,
+    pub program_version: String,
+    pub config_hash: String,
+    pub step: u64,
+    pub wall_s: f64,
+    pub payload_len: u64,
+    pub payload_blake3: [u8; 32],
+}
+
+/// A verified checkpoint.
+#[derive(Debug, Clone)]
+pub struct Checkpoint {
+    pub header: Header,
+    pub simulation: Simulation,
+}
+
+/// Encodes a checkpoint of `sim` for a run of config hash `config_hash`.
+pub fn encode(sim: &Simulation, config_hash: &str, wall_s: f64) -> anyhow::Result<Vec<u8>> {
+    let payload = bincode::serde::encode_to_vec(sim, bincode::config::standard())?;
+    let mut bytes = Vec::with_capacity(payload.len() + 128);
+    bytes.extend_from_slice(&MAGIC);
+    bytes.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    push_str(&mut bytes, env!("CARGO_PKG_VERSION"))?;
+    push_str(&mut bytes, config_hash)?;
+    bytes.extend_from_slice(&sim.steps().to_le_bytes());
+    bytes.extend_from_slice(&wall_s.to_le_bytes());
+    bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    bytes.extend_from_slice(blake3::hash(&payload).as_bytes());
+    let crc = crc32fast::hash(&bytes);
+    bytes.extend_from_slice(&crc.to_le_bytes());
+    bytes.extend_from_slice(&payload);
+    Ok(bytes)
+}
+
+fn push_str(bytes: &mut Vec<u8>, s: &str) -> anyhow::Result<()> {
+    let len = u16::try_from(s.len())?;
+    bytes.extend_from_slice(&len.to_le_bytes());
+    bytes.extend_from_slice(s.as_bytes());
+    Ok(())
+}
+
+/// Reads fields off the front of a byte slice; running out means the file was truncated.
+struct Reader<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Reader<'a> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
+        let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len());
+        let Some(end) = end else {
+            return Err(format!(
+                "truncated: the header ends after {} bytes",
+                self.bytes.len()
+            ));
+        };
+        let field = &self.bytes[self.at..end];
+        self.at = end;
+        Ok(field)
+    }
+
+    fn array<const N: usize>(&mut self) -> Result<[u8; N], String> {
+        let mut out = [0; N];
+        out.copy_from_slice(self.take(N)?);
+        Ok(out)
+    }
+
+    fn string(&mut self) -> Result<String, String> {
+        let len = u16::from_le_bytes(self.array()?) as usize;
+        String::from_utf8(self.take(len)?.to_vec()).map_err(|_| "a header text is not UTF-8".into())
+    }
+}
+
+/// Reads and checks the header; returns it and where the payload starts.
+pub fn read_header(bytes: &[u8]) -> Result<(Header, usize), String> {
+    let mut r = Reader { bytes, at: 0 };
+    if r.take(MAGIC.len())? != MAGIC {
+        return Err("not an itsdem checkpoint (bad magic number)".into());
+    }
+    let format_version = u32::from_le_bytes(r.array()?);
+    let program_version = r.string()?;
+    let config_hash = r.string()?;
+    let step = u64::from_le_bytes(r.array()?);
+    let wall_s = f64::from_le_bytes(r.array()?);
+    let payload_len = u64::from_le_bytes(r.array()?);
+    let payload_blake3 = r.array()?;
+    let header_end = r.at;
+    let crc = u32::from_le_bytes(r.array()?);
+    if crc32fast::hash(&bytes[..header_end]) != crc {
+        return Err("header checksum mismatch".into());
+    }
+    let header = Header {
+        format_version,
+        program_version,
+        config_hash,
+        step,
+        wall_s,
+        payload_len,
+        payload_blake3,
+    };
+    Ok((header, r.at))
+}
+
+/// Verifies and decodes a checkpoint file's bytes for a run whose config hash is
+/// `config_hash`.
+pub fn decode(path: &Path, bytes: &[u8], config_hash: &str) -> Result<Checkpoint, CheckpointError> {
+    let corrupt = |reason: String| CheckpointError::Corrupt {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let incompatible = |reason: String| CheckpointError::Incompatible {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let (header, start) = read_header(bytes).map_err(corrupt)?;
+    if header.format_version != FORMAT_VERSION {
+        return Err(incompatible(format!(
+            "checkpoint format {} is not supported (this program reads format {FORMAT_VERSION})",
+            header.format_version
+        )));
+    }
+    let payload = &bytes[start..];
+    if payload.len() as u64 != header.payload_len {
+        return Err(corrupt(format!(
+            "truncated: the payload has {} of {} bytes",
+            payload.len(),
+            header.payload_len
+        )));
+    }
+    if blake3::hash(payload).as_bytes() != &header.payload_blake3 {
+        return Err(corrupt("payload checksum mismatch".into()));
+    }
+    if header.program_version != env!("CARGO_PKG_VERSION") {
+        return Err(incompatible(format!(
+            "written by itsdem {}; this is itsdem {}, which cannot continue it bit-identically",
+            header.program_version,
+            env!("CARGO_PKG_VERSION")
+        )));
+    }
+    if header.config_hash != config_hash {
+        return Err(incompatible(format!(
+            "written for config hash {}, but the run's config.toml has hash {config_hash}",
+            header.config_hash
+        )));
+    }
+    let (simulation, used): (Simulation, usize) =
+        bincode::serde::decode_from_slice(payload, bincode::config::standard())
+            .map_err(|e| corrupt(format!("payload does not decode: {e}")))?;
+    if used != payload.len() {
+        return Err(corrupt(format!(
+            "{} trailing payload bytes",
+            payload.len() - used
+        )));
+    }
+    if simulation.steps() != header.step {
+        return Err(corrupt(format!(
+            "header says step {} but the payload is at step {}",
+            header.step,
+            simulation.steps()
+        )));
+    }
+    Ok(Checkpoint { header, simulation })
+}
+
+/// Reads, verifies and decodes one checkpoint file.
+pub fn load(path: &Path, config_hash: &str) -> Result<Checkpoint, CheckpointError> {
+    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    decode(path, &bytes, config_hash)
+}
+
+/// The checkpoint files of a run folder, oldest first, with their sequence numbers.
+pub fn list(dir: &Path) -> std::io::Result<Vec<(u64, PathBuf)>> {
+    let mut found = Vec::new();
+    for entry in std::fs::read_dir(dir)? {
+        let entry = entry?;
+        let name = entry.file_name();
+        let Some(seq) = name
+            .to_str()
+            .and_then(|n| n.strip_prefix(PREFIX))
+            .and_then(|n| n.strip_suffix(SUFFIX))
+            .and_then(|n| n.parse::<u64>().ok())
+        else {
+            continue;
+        };
+        found.push((seq, entry.path()));
+    }
+    found.sort();
+    Ok(found)
+}
+
+/// Writes a checkpoint as the newest of the folder (atomically: temporary file, fsync, rename,
+/// fsync of the folder) and removes all but the newest [`KEEP`]. Returns its path.
+pub fn write(dir: &Path, bytes: &[u8]) -> anyhow::Result<PathBuf> {
+    let existing = list(dir)?;
+    let seq = existing.last().map_or(1, |(s, _)| s + 1);
+    let path = dir.join(format!("{PREFIX}{seq:08}{SUFFIX}"));
+    output::write_atomic(&path, bytes)?;
+    let all = list(dir)?;
+    for (_, old) in &all[..all.len().saturating_sub(KEEP)] {
+        std::fs::remove_file(old)?;
+    }
+    Ok(path)
+}
+
+/// The newest checkpoint of a folder that verifies, and the newer ones that did not.
+#[derive(Debug)]
+pub struct Loaded {
+    pub checkpoint: Option<(PathBuf, Checkpoint)>,
+    pub rejected: Vec<CheckpointError>,
+}
+
+/// Loads the newest checkpoint that verifies, going back past corrupt ones. An incompatible
+/// checkpoint stops the search with an error: an older one would not fit any better, and
+/// starting afresh would drop the run's progress.
+pub fn load_newest(dir: &Path, config_hash: &str) -> Result<Loaded, CheckpointError> {
+    let files = list(dir).map_err(|source| CheckpointError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let mut rejected = Vec::new();
+    for (_, path) in files.into_iter().rev() {
+        match load(&path, config_hash) {
+            Ok(checkpoint) => {
+                return Ok(Loaded {
+                    checkpoint: Some((path, checkpoint)),
+                    rejected,
+                })
+            }
+            Err(e @ CheckpointError::Incompatible { .. }) => return Err(e),
+            Err(e) => rejected.push(e),
+        }
+    }
+    Ok(Loaded {
+        checkpoint: None,
+        rejected,
+    })
+}
+
+/// Renames a rejected checkpoint out of the sequence (it is kept, with [`CORRUPT_SUFFIX`]).
+pub fn set_aside(path: &Path) -> std::io::Result<PathBuf> {
+    let mut aside = path.as_os_str().to_owned();
+    aside.push(CORRUPT_SUFFIX);
+    let aside = PathBuf::from(aside);
+    std::fs::rename(path, &aside)?;
+    Ok(aside)
+}
+
+/// Modification time of the newest checkpoint file, if any.
+pub fn newest_time(dir: &Path) -> Option<std::time::SystemTime> {
+    let files = list(dir).ok()?;
+    let (_, path) = files.last()?;
+    std::fs::metadata(path).and_then(|m| m.modified()).ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    fn smoke() -> (Simulation, String) {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml");
+        let config = Config::load(&path).unwrap();
+        let sim = Simulation::new(&config.to_params(), config.seed).unwrap();
+        (sim, config.hash())
+    }
+
+    fn state_bytes(sim: &Simulation) -> Vec<u8> {
+        bincode::serde::encode_to_vec(sim, bincode::config::standard()).unwrap()
+    }
+
+    #[test]
+    fn a_restored_simulation_steps_exactly_like_the_original() {
+        let (mut original, hash) = smoke();
+        original.advance(3000);
+        let bytes = encode(&original, &hash, 1.5).unwrap();
+        let restored = decode(Path::new("mem"), &bytes, &hash).unwrap();
+        assert_eq!(restored.header.step, 3000);
+        assert_eq!(restored.header.wall_s, 1.5);
+        let mut restored = restored.simulation;
+        assert_eq!(state_bytes(&restored), state_bytes(&original));
+        original.advance(2000);
+        restored.advance(2000);
+        assert_eq!(restored.steps(), 5000);
+        assert_eq!(state_bytes(&restored), state_bytes(&original));
+        assert_eq!(restored.telemetry(), original.telemetry());
+        assert_eq!(restored.history(), original.history());
+    }
+
+    #[test]
+    fn damaged_bytes_are_rejected_with_the_reason() {
+        let (sim, hash) = smoke();
+        let bytes = encode(&sim, &hash, 0.0).unwrap();
+        let path = Path::new("x.bin");
+        let reason = |bytes: &[u8]| match decode(path, bytes, &hash) {
+            Err(CheckpointError::Corrupt { reason, .. }) => reason,
+            other => panic!("expected a corrupt checkpoint, got {other:?}"),
+        };
+        assert!(reason(&bytes[..bytes.len() - 1]).contains("truncated"));
+        assert!(reason(&bytes[..20]).contains("truncated"));
+        assert!(reason(b"").contains("truncated"));
+        let mut flipped = bytes.clone();
+        let last = flipped.len() - 1;
+        flipped[last] ^= 0x10;
+        assert!(reason(&flipped).contains("payload checksum"));
+        let mut header_flip = bytes.clone();
+        header_flip[20] ^= 0x01;
+        assert!(reason(&header_flip).contains("header checksum"));
+        let mut magic = bytes.clone();
+        magic[0] = b'X';
+        assert!(reason(&magic).contains("magic"));
+    }
+
+    #[test]
+    fn another_config_is_incompatible() {
+        let (sim, hash) = smoke();
+        let bytes = encode(&sim, &hash, 0.0).unwrap();
+        let err = decode(Path::new("x"), &bytes, "0123456789abcdef").unwrap_err();
+        assert!(
+            matches!(&err, CheckpointError::Incompatible { reason, .. } if reason.contains(&hash)),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn the_last_three_are_kept_and_a_corrupt_newest_falls_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let (mut sim, hash) = smoke();
+        let mut steps = Vec::new();
+        for _ in 0..5 {
+            sim.advance(10);
+            steps.push(sim.steps());
+            write(dir.path(), &encode(&sim, &hash, 0.0).unwrap()).unwrap();
+        }
+        let files = list(dir.path()).unwrap();
+        assert_eq!(
+            files.iter().map(|(s, _)| *s).collect::<Vec<_>>(),
+            vec![3, 4, 5]
+        );
+
+        let loaded = load_newest(dir.path(), &hash).unwrap();
+        assert!(loaded.rejected.is_empty());
+        assert_eq!(loaded.checkpoint.unwrap().1.header.step, steps[4]);
+
+        let newest = &files[2].1;
+        let len = std::fs::metadata(newest).unwrap().len();
+        std::fs::OpenOptions::new()
+            .write(true)
+            .open(newest)
+            .unwrap()
+            .set_len(len / 2)
+            .unwrap();
+        let mut bytes = std::fs::read(&files[1].1).unwrap();
+        let middle = bytes.len() / 2;
+        bytes[middle] ^= 0x01;
+        std::fs::write(&files[1].1, bytes).unwrap();
+
+        let loaded = load_newest(dir.path(), &hash).unwrap();
+        let (path, checkpoint) = loaded.checkpoint.unwrap();
+        assert_eq!(path, files[0].1);
+        assert_eq!(checkpoint.header.step, steps[2]);
+        assert_eq!(loaded.rejected.len(), 2);
+        assert!(loaded.rejected[0].to_string().contains("truncated"));
+        assert!(loaded.rejected[1].to_string().contains("checksum"));
+
+        let aside = set_aside(newest).unwrap();
+        assert!(aside.to_string_lossy().ends_with(".bin.corrupt"));
+        assert_eq!(list(dir.path()).unwrap().len(), 2);
+        write(dir.path(), &encode(&sim, &hash, 0.0).unwrap()).unwrap();
+        let files = list(dir.path()).unwrap();
+        let (_, newest_path) = files.last().unwrap();
+        assert_eq!(load(newest_path, &hash).unwrap().header.step, sim.steps());
+    }
+}

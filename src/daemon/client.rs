@@ -1,0 +1,435 @@
+//! Clients of a run's daemon: the connection (hello exchange, requests, streamed updates) and
+//! the `ls`, `status`, `pause`, `continue`, `save` and `stop` commands. `ls` and `status` also
+//! report runs whose daemon is gone, from the files in their folders.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::{bail, Context, Result};
+use futures::{SinkExt, StreamExt};
+use serde::Serialize;
+use tokio::net::UnixStream;
+use tokio_util::codec::{Framed, LengthDelimitedCodec};
+
+use crate::daemon::checkpoint;
+use crate::daemon::runfolder::{age_s, root, RunFolder};
+use crate::protocol::{self, ClientMessage, RunState, RunStatus, ServerMessage, PROTOCOL_VERSION};
+
+/// How long a client waits for the daemon to answer.
+const ANSWER_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// A connection to a run's daemon, past the hello exchange.
+pub struct Client {
+    conn: Framed<UnixStream, LengthDelimitedCodec>,
+    /// The run's name as the daemon gives it.
+    pub run: String,
+    /// The daemon's program version.
+    pub version: String,
+}
+
+impl Client {
+    /// Connects to the daemon of a run folder.
+    pub async fn connect(folder: &RunFolder) -> Result<Self> {
+        let path = folder.socket_path();
+        let stream = UnixStream::connect(&path).await.with_context(|| {
+            format!(
+                "cannot reach the daemon of {:?} at {}",
+                folder.name,
+                path.display()
+            )
+        })?;
+        let mut client = Client {
+            conn: Framed::new(stream, protocol::codec()),
+            run: folder.name.clone(),
+            version: String::new(),
+        };
+        client
+            .send(&ClientMessage::Hello {
+                protocol: PROTOCOL_VERSION,
+                client: format!("itsdem {}", env!("CARGO_PKG_VERSION")),
+            })
+            .await?;
+        match client.receive().await? {
+            Some(ServerMessage::Hello { run, version, .. }) => {
+                client.run = run;
+                client.version = version;
+                Ok(client)
+            }
+            Some(ServerMessage::Error { message }) => bail!("the daemon refused: {message}"),
+            Some(other) => bail!("the daemon answered the hello with {other:?}"),
+            None => bail!("the daemon closed the connection during the hello"),
+        }
+    }
+
+    pub async fn send(&mut self, message: &ClientMessage) -> Result<()> {
+        let bytes = protocol::encode(message)?;
+        self.conn
+            .send(bytes::Bytes::from(bytes))
+            .await
+            .context("cannot send to the daemon")
+    }
+
+    /// The next message from the daemon; None when it closed the connection.
+    pub async fn receive(&mut self) -> Result<Option<ServerMessage>> {
+        match self.conn.next().await {
+            None => Ok(None),
+            Some(frame) => {
+                let bytes = frame.context("bad frame from the daemon")?;
+                Ok(Some(protocol::decode(&bytes).map_err(anyhow::Error::msg)?))
+            }
+        }
+    }
+
+    /// Sends a request and waits for its answer.
+    pub async fn request(&mut self, message: &ClientMessage) -> Result<ServerMessage> {
+        self.send(message).await?;
+        match tokio::time::timeout(ANSWER_TIMEOUT, self.receive()).await {
+            Err(_) => bail!("the daemon did not answer within {ANSWER_TIMEOUT:?}"),
+            Ok(answer) => answer?.context("the daemon closed the connection"),
+        }
+    }
+
+    pub async fn status(&mut self) -> Result<RunStatus> {
+        match self.request(&ClientMessage::Status).await? {
+            ServerMessage::Status(status) => Ok(status),
+            ServerMessage::Error { message } => bail!("{message}"),
+            other => bail!("unexpected answer {other:?}"),
+        }
+    }
+}
+
+fn runtime() -> Result<tokio::runtime::Runtime> {
+    Ok(tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?)
+}
+
+/// A run as `ls` and `status` show it (and as `--json` prints it).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunView {
+    pub name: String,
+    pub folder: PathBuf,
+    pub mixture: String,
+    pub seed: u64,
+    pub state: RunState,
+    pub step: u64,
+    pub sim_time_s: f64,
+    pub top_displacement_mm: f64,
+    pub load_n: f64,
+    pub peak_load_n: f64,
+    /// ITS of the finished run (kPa).
+    pub its_kpa: Option<f64>,
+    pub broken_bonds: u32,
+    pub wall_s: f64,
+    pub steps_per_s: f64,
+    pub last_checkpoint_age_s: Option<f64>,
+    pub stop_reason: Option<String>,
+    /// How to continue a crashed or stopped run.
+    pub resume_command: Option<String>,
+}
+
+impl RunView {
+    fn new(folder: &RunFolder, state: RunState, status: Option<&RunStatus>) -> Self {
+        let t = status.map(|s| &s.telemetry);
+        let resumable = matches!(state, RunState::CrashedResumable | RunState::Stopped);
+        RunView {
+            name: folder.name.clone(),
+            folder: folder.dir.clone(),
+            mixture: status.map_or_else(String::new, |s| s.mixture.clone()),
+            seed: status.map_or(0, |s| s.seed),
+            state,
+            step: t.map_or(0, |t| t.step),
+            sim_time_s: t.map_or(0.0, |t| t.sim_time_s),
+            top_displacement_mm: t.map_or(0.0, |t| t.top_displacement_mm),
+            load_n: t.map_or(0.0, |t| t.load_top_n),
+            peak_load_n: t.map_or(0.0, |t| t.peak_load_n),
+            its_kpa: t.filter(|_| state == RunState::Finished).map(|t| t.its_kpa),
+            broken_bonds: t.map_or(0, |t| t.broken.total()),
+            wall_s: status.map_or(0.0, |s| s.wall_s),
+            steps_per_s: status.map_or(0.0, |s| s.steps_per_s),
+            last_checkpoint_age_s: status.and_then(|s| s.last_checkpoint_age_s),
+            stop_reason: t
+                .and_then(|t| t.stop_reason)
+                .map(|r| r.as_str().to_string()),
+            resume_command: resumable.then(|| folder.resume_command()),
+        }
+    }
+}
+
+/// The view of one run: from its daemon when it lives, else from its record.
+pub async fn view(folder: &RunFolder) -> Result<RunView> {
+    let record = folder.read_record()?;
+    if folder.is_live() {
+        let asked = tokio::time::timeout(Duration::from_secs(5), async {
+            Client::connect(folder).await?.status().await
+        })
+        .await;
+        if let Ok(Ok(status)) = asked {
+            return Ok(RunView::new(folder, status.state, Some(&status)));
+        }
+    }
+    let state = folder.shown_state(&record);
+    let mut status = record.status.clone();
+    if let Some(s) = status.as_mut() {
+        s.mixture.clone_from(&record.mixture);
+        s.seed = record.seed;
+        s.last_checkpoint_age_s = age_s(checkpoint::newest_time(&folder.dir));
+    }
+    let mut view = RunView::new(folder, state, status.as_ref());
+    view.mixture = record.mixture;
+    view.seed = record.seed;
+    Ok(view)
+}
+
+#[derive(Debug, clap::Args)]
+pub struct LsArgs {
+    /// Print a JSON array instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Folder holding the runs (default: $ITSDEM_HOME, else ./checkpoints).
+    #[arg(long)]
+    pub dir: Option<PathBuf>,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct StatusArgs {
+    /// The run's name.
+    pub name: String,
+    /// Print one JSON object (one per line with --follow).
+    #[arg(long)]
+    pub json: bool,
+    /// Keep printing the live status until the run ends.
+    #[arg(long)]
+    pub follow: bool,
+    /// Folder holding the runs (default: $ITSDEM_HOME, else ./checkpoints).
+    #[arg(long)]
+    pub dir: Option<PathBuf>,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct NameArgs {
+    /// The run's name.
+    pub name: String,
+    /// Folder holding the runs (default: $ITSDEM_HOME, else ./checkpoints).
+    #[arg(long)]
+    pub dir: Option<PathBuf>,
+}
+
+fn age_text(age: Option<f64>) -> String {
+    match age {
+        None => "-".into(),
+        Some(s) if s < 120.0 => format!("{s:.0}s ago"),
+        Some(s) if s < 7200.0 => format!("{:.0}m ago", s / 60.0),
+        Some(s) => format!("{:.1}h ago", s / 3600.0),
+    }
+}
+
+/// `itsdem ls`.
+pub fn ls(args: LsArgs) -> Result<()> {
+    let root = root(args.dir.as_deref());
+    let runs = RunFolder::list(&root)?;
+    let views = runtime()?.block_on(async {
+        let mut views = Vec::new();
+        for run in &runs {
+            views.push(view(run).await?);
+        }
+        anyhow::Ok(views)
+    })?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&views)?);
+        return Ok(());
+    }
+    if views.is_empty() {
+        println!("no runs in {}", root.display());
+        return Ok(());
+    }
+    println!(
+        "{:<24} {:<10} {:>6} {:<17} {:>9} {:>9} {:>9} {:>9} {:>10}",
+        "NAME", "MIXTURE", "SEED", "STATE", "STEP", "LOAD_N", "PEAK_N", "ITS_KPA", "CHECKPOINT"
+    );
+    for v in &views {
+        println!(
+            "{:<24} {:<10} {:>6} {:<17} {:>9} {:>9.2} {:>9.2} {:>9} {:>10}",
+            v.name,
+            v.mixture,
+            v.seed,
+            v.state.as_str(),
+            v.step,
+            v.load_n,
+            v.peak_load_n,
+            v.its_kpa.map_or_else(|| "-".into(), |x| format!("{x:.1}")),
+            age_text(v.last_checkpoint_age_s)
+        );
+    }
+    for v in views
+        .iter()
+        .filter(|v| v.state == RunState::CrashedResumable)
+    {
+        if let Some(command) = &v.resume_command {
+            println!("{}: its daemon is gone; resume it with: {command}", v.name);
+        }
+    }
+    Ok(())
+}
+
+fn print_view(v: &RunView) {
+    println!(
+        "{} ({} seed {}): {}",
+        v.name,
+        v.mixture,
+        v.seed,
+        v.state.as_str()
+    );
+    println!("  folder        {}", v.folder.display());
+    println!(
+        "  step          {} (sim time {:.6} s, {:.0} steps/s)",
+        v.step, v.sim_time_s, v.steps_per_s
+    );
+    println!("  travel        {:.4} mm", v.top_displacement_mm);
+    println!(
+        "  load          {:.2} N (peak {:.2} N)",
+        v.load_n, v.peak_load_n
+    );
+    println!("  broken bonds  {}", v.broken_bonds);
+    if let Some(its) = v.its_kpa {
+        println!("  ITS           {its:.1} kPa");
+    }
+    if let Some(reason) = &v.stop_reason {
+        println!("  stop reason   {reason}");
+    }
+    println!("  checkpoint    {}", age_text(v.last_checkpoint_age_s));
+    if let Some(command) = &v.resume_command {
+        println!("  resume with   {command}");
+    }
+}
+
+/// `itsdem status`.
+pub fn status(args: StatusArgs) -> Result<()> {
+    let folder = RunFolder::open(&root(args.dir.as_deref()), &args.name)?;
+    let runtime = runtime()?;
+    if args.follow {
+        return runtime.block_on(follow(&folder, args.json));
+    }
+    let v = runtime.block_on(view(&folder))?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        print_view(&v);
+    }
+    Ok(())
+}
+
+/// Prints a line per streamed update until the daemon closes the connection.
+async fn follow(folder: &RunFolder, json: bool) -> Result<()> {
+    use std::io::Write;
+    let mut client = Client::connect(folder).await?;
+    client
+        .send(&ClientMessage::Subscribe {
+            interval_ms: 500,
+            crack_map_every: 0,
+        })
+        .await?;
+    let mut stdout = std::io::stdout();
+    while let Some(message) = client.receive().await? {
+        let ServerMessage::Telemetry { status, .. } = message else {
+            continue;
+        };
+        let v = RunView::new(folder, status.state, Some(&status));
+        let line = if json {
+            serde_json::to_string(&v)?
+        } else {
+            format!(
+                "{} step {} travel {:.4} mm load {:.2} N peak {:.2} N broken {}",
+                v.state.as_str(),
+                v.step,
+                v.top_displacement_mm,
+                v.load_n,
+                v.peak_load_n,
+                v.broken_bonds
+            )
+        };
+        if writeln!(stdout, "{line}")
+            .and_then(|_| stdout.flush())
+            .is_err()
+        {
+            break;
+        }
+    }
+    Ok(())
+}
+
+/// `itsdem pause|continue|save|stop NAME`: sends the command and prints the daemon's answer.
+pub fn command(args: NameArgs, message: ClientMessage) -> Result<()> {
+    let root = root(args.dir.as_deref());
+    let folder = RunFolder::open(&root, &args.name)?;
+    if !folder.is_live() {
+        let record = folder.read_record()?;
+        let state = folder.shown_state(&record);
+        let hint = match state {
+            RunState::CrashedResumable | RunState::Stopped => {
+                format!("; resume it with: {}", folder.resume_command())
+            }
+            _ => String::new(),
+        };
+        bail!(
+            "run {:?} has no live daemon (state {}){hint}",
+            args.name,
+            state.as_str()
+        );
+    }
+    let answer = runtime()?.block_on(async {
+        let mut client = Client::connect(&folder).await?;
+        client.request(&message).await
+    })?;
+    match answer {
+        ServerMessage::Done { message } => {
+            println!("{}: {message}", args.name);
+            Ok(())
+        }
+        ServerMessage::Error { message } => bail!("{}: {message}", args.name),
+        other => bail!("unexpected answer {other:?}"),
+    }
+}
+
+/// Waits until the daemon of `folder` answers, or fails when `exited` reports that the
+/// process ended first (with the end of its log).
+pub fn wait_until_ready(
+    folder: &RunFolder,
+    mut exited: impl FnMut() -> Option<String>,
+) -> Result<()> {
+    const PATIENCE: Duration = Duration::from_secs(120);
+    let runtime = runtime()?;
+    let start = std::time::Instant::now();
+    loop {
+        if start.elapsed() > PATIENCE {
+            bail!(
+                "the daemon of {:?} did not answer within {PATIENCE:?}; see {}",
+                folder.name,
+                folder.log_path().display()
+            );
+        }
+        if let Some(how) = exited() {
+            bail!(
+                "the daemon of {:?} {how}; the end of {}:\n{}",
+                folder.name,
+                folder.log_path().display(),
+                log_tail(&folder.log_path())
+            );
+        }
+        let ready = runtime.block_on(async {
+            tokio::time::timeout(Duration::from_secs(2), Client::connect(folder))
+                .await
+                .is_ok_and(|c| c.is_ok())
+        });
+        if ready {
+            return Ok(());
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn log_tail(path: &Path) -> String {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let lines: Vec<&str> = text.lines().collect();
+    lines[lines.len().saturating_sub(10)..].join("\n")
+}

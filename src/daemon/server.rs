@@ -1,0 +1,270 @@
+//! The daemon's control socket: accepts clients of this user (or root), checks the hello and
+//! every frame, answers requests and streams telemetry. Each client has a task of its own and
+//! reads the runner's published status, so a slow or vanished client costs the run nothing.
+
+use std::os::unix::fs::{FileTypeExt, PermissionsExt};
+use std::path::Path;
+use std::sync::mpsc::Sender;
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::{bail, Context, Result};
+use futures::{SinkExt, StreamExt};
+use tokio::net::{UnixListener, UnixStream};
+use tokio::sync::{oneshot, watch};
+use tokio_util::codec::{Framed, LengthDelimitedCodec};
+
+use crate::daemon::runfolder::prepare_socket_dir;
+use crate::daemon::runner::{Command, Live, SharedHistory};
+use crate::protocol::{self, ClientMessage, ServerMessage, PROTOCOL_VERSION};
+
+/// A client that does not take a frame within this time is dropped.
+const SEND_TIMEOUT: Duration = Duration::from_secs(10);
+/// Shortest interval between two streamed updates.
+const MIN_INTERVAL: Duration = Duration::from_millis(20);
+
+/// What every client task reads and where it sends commands.
+pub struct Shared {
+    pub run: String,
+    pub commands: Sender<Command>,
+    pub live: watch::Receiver<Live>,
+    pub history: SharedHistory,
+}
+
+type Connection = Framed<UnixStream, LengthDelimitedCodec>;
+
+/// Binds the control socket at `path`, mode 0600. Whatever socket is already there is stale
+/// (the caller holds the run's lock) and is replaced; a file that is not a socket is an error.
+pub fn bind(path: &Path) -> Result<std::os::unix::net::UnixListener> {
+    prepare_socket_dir(path)?;
+    match std::fs::symlink_metadata(path) {
+        Ok(meta) if meta.file_type().is_socket() => {
+            tracing::info!("replacing the stale socket {}", path.display());
+            std::fs::remove_file(path)?;
+        }
+        Ok(_) => bail!("{} exists and is not a socket; remove it", path.display()),
+        Err(_) => {}
+    }
+    // SAFETY: umask only swaps the process's file mode mask; no other thread creates files
+    // while the daemon sets up its socket.
+    let old_mask = unsafe { libc::umask(0o177) };
+    let bound = std::os::unix::net::UnixListener::bind(path);
+    // SAFETY: as above.
+    unsafe { libc::umask(old_mask) };
+    let listener = bound.with_context(|| format!("cannot listen on {}", path.display()))?;
+    std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600))?;
+    listener.set_nonblocking(true)?;
+    Ok(listener)
+}
+
+/// Accepts clients until the task is dropped.
+pub async fn serve(listener: UnixListener, shared: Arc<Shared>) {
+    loop {
+        match listener.accept().await {
+            Ok((stream, _)) => {
+                let shared = shared.clone();
+                tokio::spawn(async move {
+                    if let Err(e) = client(stream, &shared).await {
+                        tracing::debug!("client ended: {e:#}");
+                    }
+                });
+            }
+            Err(e) => {
+                tracing::warn!("accept failed: {e}");
+                tokio::time::sleep(Duration::from_millis(100)).await;
+            }
+        }
+    }
+}
+
+/// Whether a peer of uid `peer` may control a daemon of uid `own`.
+pub fn uid_allowed(peer: u32, own: u32) -> bool {
+    peer == own || peer == 0
+}
+
+async fn send(conn: &mut Connection, message: &ServerMessage) -> Result<()> {
+    let bytes = protocol::encode(message)?;
+    tokio::time::timeout(SEND_TIMEOUT, conn.send(bytes::Bytes::from(bytes)))
+        .await
+        .context("client does not read")??;
+    Ok(())
+}
+
+/// Sends an error and ends the connection.
+async fn refuse(conn: &mut Connection, message: String) -> Result<()> {
+    tracing::warn!("refusing a client: {message}");
+    send(conn, &ServerMessage::Error { message }).await?;
+    let _ = tokio::time::timeout(SEND_TIMEOUT, SinkExt::<bytes::Bytes>::close(conn)).await;
+    Ok(())
+}
+
+/// The next request: None when the client closed, Err with the reason for a bad frame.
+async fn next_request(conn: &mut Connection) -> Option<Result<ClientMessage, String>> {
+    let frame = conn.next().await?;
+    Some(match frame {
+        Ok(bytes) => protocol::decode(&bytes),
+        Err(e) => Err(format!("bad frame: {e}")),
+    })
+}
+
+async fn client(stream: UnixStream, shared: &Shared) -> Result<()> {
+    let peer = stream.peer_cred()?.uid();
+    // SAFETY: geteuid has no preconditions and cannot fail.
+    let own = unsafe { libc::geteuid() };
+    let mut conn = Framed::new(stream, protocol::codec());
+    if !uid_allowed(peer, own) {
+        return refuse(
+            &mut conn,
+            format!("uid {peer} may not control this run (only uid {own} and root may)"),
+        )
+        .await;
+    }
+    match next_request(&mut conn).await {
+        None => return Ok(()),
+        Some(Ok(ClientMessage::Hello { protocol, .. })) if protocol == PROTOCOL_VERSION => {}
+        Some(Ok(ClientMessage::Hello { protocol, .. })) => {
+            return refuse(
+                &mut conn,
+                format!("protocol version {protocol} is not supported; this daemon speaks version {PROTOCOL_VERSION}"),
+            )
+            .await;
+        }
+        Some(Ok(other)) => {
+            return refuse(
+                &mut conn,
+                format!("the first message must be Hello, not {other:?}"),
+            )
+            .await;
+        }
+        Some(Err(e)) => return refuse(&mut conn, e).await,
+    }
+    send(
+        &mut conn,
+        &ServerMessage::Hello {
+            protocol: PROTOCOL_VERSION,
+            version: env!("CARGO_PKG_VERSION").into(),
+            run: shared.run.clone(),
+        },
+    )
+    .await?;
+    while let Some(request) = next_request(&mut conn).await {
+        match request {
+            Ok(ClientMessage::Subscribe {
+                interval_ms,
+                crack_map_every,
+            }) => return stream_updates(&mut conn, shared, interval_ms, crack_map_every).await,
+            Ok(message) => {
+                let answer = answer(shared, message).await;
+                send(&mut conn, &answer).await?;
+            }
+            Err(e) => return refuse(&mut conn, e).await,
+        }
+    }
+    Ok(())
+}
+
+/// The answer to one request other than a subscription.
+async fn answer(shared: &Shared, message: ClientMessage) -> ServerMessage {
+    let command = |make: fn(oneshot::Sender<Result<String, String>>) -> Command| async move {
+        let (to, from) = oneshot::channel();
+        if shared.commands.send(make(to)).is_err() {
+            return ServerMessage::Error {
+                message: "the run is ending".into(),
+            };
+        }
+        match from.await {
+            Ok(Ok(message)) => ServerMessage::Done { message },
+            Ok(Err(message)) => ServerMessage::Error { message },
+            Err(_) => ServerMessage::Error {
+                message: "the run ended before answering".into(),
+            },
+        }
+    };
+    match message {
+        ClientMessage::Status => ServerMessage::Status(shared.live.borrow().status_now()),
+        ClientMessage::CrackMap => match crack_map(shared).await {
+            Some(map) => ServerMessage::CrackMap(map),
+            None => ServerMessage::Error {
+                message: "the run is ending".into(),
+            },
+        },
+        ClientMessage::Pause => command(Command::Pause).await,
+        ClientMessage::Continue => command(Command::Continue).await,
+        ClientMessage::Save => command(Command::Save).await,
+        ClientMessage::Stop => command(Command::Stop).await,
+        ClientMessage::Hello { .. } => ServerMessage::Error {
+            message: "hello was already exchanged".into(),
+        },
+        ClientMessage::Subscribe { .. } => ServerMessage::Error {
+            message: "already subscribed".into(),
+        },
+    }
+}
+
+async fn crack_map(shared: &Shared) -> Option<protocol::CrackMap> {
+    let (to, from) = oneshot::channel();
+    shared.commands.send(Command::CrackMap(to)).ok()?;
+    from.await.ok()
+}
+
+/// Streams telemetry at most once per interval, skipping updates the client was too slow
+/// for; requests sent meanwhile are answered in the stream.
+async fn stream_updates(
+    conn: &mut Connection,
+    shared: &Shared,
+    interval_ms: u32,
+    crack_map_every: u32,
+) -> Result<()> {
+    let mut live = shared.live.clone();
+    let period = Duration::from_millis(interval_ms.into()).max(MIN_INTERVAL);
+    let mut ticks = tokio::time::interval(period);
+    ticks.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut rows_sent = 0;
+    let mut updates: u64 = 0;
+    let mut first = true;
+    loop {
+        tokio::select! {
+            _ = ticks.tick() => {
+                let rows_now = shared.history.read().map_or(rows_sent, |h| h.len());
+                let changed = live.has_changed().unwrap_or(false);
+                if !(first || changed || rows_now > rows_sent) {
+                    continue;
+                }
+                first = false;
+                let status = live.borrow_and_update().status_now();
+                let recent = {
+                    let history = shared.history.read().unwrap_or_else(|p| p.into_inner());
+                    let from = rows_sent.min(history.len());
+                    rows_sent = history.len();
+                    history[from..].to_vec()
+                };
+                let with_map = crack_map_every > 0 && updates % u64::from(crack_map_every) == 0;
+                let crack_map = if with_map { crack_map(shared).await } else { None };
+                updates += 1;
+                send(conn, &ServerMessage::Telemetry { status, recent, crack_map }).await?;
+            }
+            request = next_request(conn) => match request {
+                None => return Ok(()),
+                Some(Ok(message)) => {
+                    let answer = answer(shared, message).await;
+                    send(conn, &answer).await?;
+                }
+                Some(Err(e)) => return refuse(conn, e).await,
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_the_own_uid_and_root_are_allowed() {
+        assert!(uid_allowed(1000, 1000));
+        assert!(uid_allowed(0, 1000));
+        assert!(!uid_allowed(65534, 1000));
+        assert!(uid_allowed(0, 0));
+        assert!(!uid_allowed(1000, 0));
+    }
+}
