@@ -6,6 +6,8 @@ use std::time::SystemTime;
 
 use anyhow::{bail, Context, Result};
 use tokio::signal::unix::{signal, Signal, SignalKind};
+use tokio_util::sync::CancellationToken;
+use tokio_util::task::TaskTracker;
 use tracing_subscriber::fmt::writer::MakeWriterExt;
 
 use crate::config::Config;
@@ -15,6 +17,9 @@ use crate::daemon::runner::{Command, Outcome, Runner, RunnerSetup};
 use crate::daemon::server::{self, Shared};
 use crate::protocol::RunState;
 use crate::simulate;
+
+/// How long the clients get for their last answers when the run ends.
+const CLIENT_GRACE: std::time::Duration = std::time::Duration::from_secs(3);
 
 /// Runs the daemon of `folder` in this process until the run finishes, is stopped or the
 /// process is told to exit. Everything is logged to the run's daemon.log (and stderr).
@@ -97,18 +102,29 @@ fn drive(folder: &RunFolder) -> Result<Outcome> {
     let (runner, live, history) = Runner::new(setup, received);
     let outcome = runtime.block_on(async {
         let listener = tokio::net::UnixListener::from_std(listener)?;
+        let ending = CancellationToken::new();
         let shared = Arc::new(Shared {
             run: folder.name.clone(),
             commands: commands.clone(),
             live,
             history,
+            ending: ending.clone(),
         });
         tracing::info!("listening on {}", socket.display());
-        let server = tokio::spawn(server::serve(listener, shared));
+        let clients = TaskTracker::new();
+        let server = tokio::spawn(server::serve(listener, shared, clients.clone()));
         let forwarder = tokio::spawn(forward_signals(signals, commands));
         let outcome = tokio::task::spawn_blocking(move || runner.run()).await;
         server.abort();
         forwarder.abort();
+        ending.cancel();
+        clients.close();
+        if tokio::time::timeout(CLIENT_GRACE, clients.wait())
+            .await
+            .is_err()
+        {
+            tracing::warn!("some clients did not take their last answer in {CLIENT_GRACE:?}");
+        }
         outcome.context("the stepping thread failed")?
     });
     if let Err(e) = std::fs::remove_file(&socket) {

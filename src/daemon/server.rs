@@ -13,6 +13,8 @@ use futures::{SinkExt, StreamExt};
 use tokio::net::{UnixListener, UnixStream};
 use tokio::sync::{oneshot, watch};
 use tokio_util::codec::{Framed, LengthDelimitedCodec};
+use tokio_util::sync::CancellationToken;
+use tokio_util::task::TaskTracker;
 
 use crate::daemon::runfolder::prepare_socket_dir;
 use crate::daemon::runner::{Command, Live, SharedHistory};
@@ -29,6 +31,8 @@ pub struct Shared {
     pub commands: Sender<Command>,
     pub live: watch::Receiver<Live>,
     pub history: SharedHistory,
+    /// Cancelled when the run ends: clients get their last answers and are closed.
+    pub ending: CancellationToken,
 }
 
 type Connection = Framed<UnixStream, LengthDelimitedCodec>;
@@ -57,13 +61,13 @@ pub fn bind(path: &Path) -> Result<std::os::unix::net::UnixListener> {
     Ok(listener)
 }
 
-/// Accepts clients until the task is dropped.
-pub async fn serve(listener: UnixListener, shared: Arc<Shared>) {
+/// Accepts clients until the task is dropped; each client's task is tracked by `clients`.
+pub async fn serve(listener: UnixListener, shared: Arc<Shared>, clients: TaskTracker) {
     loop {
         match listener.accept().await {
             Ok((stream, _)) => {
                 let shared = shared.clone();
-                tokio::spawn(async move {
+                clients.spawn(async move {
                     if let Err(e) = client(stream, &shared).await {
                         tracing::debug!("client ended: {e:#}");
                     }
@@ -147,7 +151,14 @@ async fn client(stream: UnixStream, shared: &Shared) -> Result<()> {
         },
     )
     .await?;
-    while let Some(request) = next_request(&mut conn).await {
+    loop {
+        let request = tokio::select! {
+            request = next_request(&mut conn) => request,
+            _ = shared.ending.cancelled() => return Ok(()),
+        };
+        let Some(request) = request else {
+            return Ok(());
+        };
         match request {
             Ok(ClientMessage::Subscribe {
                 interval_ms,
@@ -160,7 +171,6 @@ async fn client(stream: UnixStream, shared: &Shared) -> Result<()> {
             Err(e) => return refuse(&mut conn, e).await,
         }
     }
-    Ok(())
 }
 
 /// The answer to one request other than a subscription.
@@ -208,7 +218,8 @@ async fn crack_map(shared: &Shared) -> Option<protocol::CrackMap> {
 }
 
 /// Streams telemetry at most once per interval, skipping updates the client was too slow
-/// for; requests sent meanwhile are answered in the stream.
+/// for; requests sent meanwhile are answered in the stream. When the run ends, a last update
+/// with its final state goes out.
 async fn stream_updates(
     conn: &mut Connection,
     shared: &Shared,
@@ -242,6 +253,11 @@ async fn stream_updates(
                 let crack_map = if with_map { crack_map(shared).await } else { None };
                 updates += 1;
                 send(conn, &ServerMessage::Telemetry { status, recent, crack_map }).await?;
+            }
+            _ = shared.ending.cancelled() => {
+                let status = live.borrow().status_now();
+                let recent = shared.history.read().map_or_else(|_| Vec::new(), |h| h[rows_sent.min(h.len())..].to_vec());
+                return send(conn, &ServerMessage::Telemetry { status, recent, crack_map: None }).await;
             }
             request = next_request(conn) => match request {
                 None => return Ok(()),

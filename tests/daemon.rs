@@ -1,0 +1,582 @@
+//! The daemon against real processes: `itsdem run`, its control socket and the CLI clients,
+//! each test in a root of its own, all on configs/smoke.toml.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::os::unix::net::UnixStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::mpsc;
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use itsdem::daemon::checkpoint;
+use itsdem::daemon::runfolder::RunFolder;
+use itsdem::protocol::{self, ClientMessage, ServerMessage, PROTOCOL_VERSION};
+use serde_json::Value;
+
+const BIN: &str = env!("CARGO_BIN_EXE_itsdem");
+/// Bound on any wait for a daemon (a stuck daemon fails the test instead of hanging it).
+const PATIENCE: Duration = Duration::from_secs(180);
+
+fn smoke() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml")
+}
+
+/// The smoke config loaded 50 times slower: a run that lasts minutes, for the tests that
+/// need a daemon alive while they talk to it.
+fn slow(root: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(smoke()).unwrap();
+    let mut config: toml::Table = text.parse().unwrap();
+    let loading = config["loading"].as_table_mut().unwrap();
+    let rate = loading["rate_mm_per_min"].as_float().unwrap();
+    loading.insert("rate_mm_per_min".into(), (rate / 50.0).into());
+    let path = root.join("slow.toml");
+    std::fs::write(&path, toml::to_string(&config).unwrap()).unwrap();
+    path
+}
+
+fn itsdem(root: &Path, args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .arg("--dir")
+        .arg(root)
+        .stdin(Stdio::null())
+        .output()
+        .expect("itsdem runs")
+}
+
+/// Runs itsdem and returns its stdout, failing the test with its stderr when it fails.
+fn ok(root: &Path, args: &[&str]) -> String {
+    let out = itsdem(root, args);
+    assert!(
+        out.status.success(),
+        "itsdem {args:?} failed: {}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+/// Runs itsdem expecting failure; returns its stderr.
+fn fails(root: &Path, args: &[&str]) -> String {
+    let out = itsdem(root, args);
+    assert!(!out.status.success(), "itsdem {args:?} should fail");
+    String::from_utf8(out.stderr).unwrap()
+}
+
+fn start(root: &Path, name: &str, extra: &[&str]) {
+    start_with(root, &smoke(), name, extra);
+}
+
+fn start_slow(root: &Path, name: &str, extra: &[&str]) {
+    start_with(root, &slow(root), name, extra);
+}
+
+fn start_with(root: &Path, config: &Path, name: &str, extra: &[&str]) {
+    let mut args = vec![
+        "run",
+        config.to_str().unwrap(),
+        "--name",
+        name,
+        "--threads",
+        "1",
+    ];
+    args.extend_from_slice(extra);
+    let out = ok(root, &args);
+    if !extra.contains(&"--foreground") {
+        assert!(out.contains(name), "{out}");
+    }
+}
+
+fn status(root: &Path, name: &str) -> Value {
+    serde_json::from_str(&ok(root, &["status", name, "--json"])).unwrap()
+}
+
+fn step(root: &Path, name: &str) -> u64 {
+    status(root, name)["step"].as_u64().unwrap()
+}
+
+fn state(root: &Path, name: &str) -> String {
+    status(root, name)["state"].as_str().unwrap().to_string()
+}
+
+fn wait_until(what: &str, mut done: impl FnMut() -> bool) {
+    let start = Instant::now();
+    while !done() {
+        assert!(start.elapsed() < PATIENCE, "gave up waiting for {what}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn folder(root: &Path, name: &str) -> RunFolder {
+    RunFolder::open(root, name).unwrap()
+}
+
+fn daemon_pid(root: &Path, name: &str) -> i32 {
+    folder(root, name).read_record().unwrap().pid.unwrap() as i32
+}
+
+fn sigkill(pid: i32) {
+    // SAFETY: sending a signal has no memory-safety preconditions.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
+}
+
+fn checkpoints(root: &Path, name: &str) -> Vec<PathBuf> {
+    checkpoint::list(&root.join(name))
+        .unwrap()
+        .into_iter()
+        .map(|(_, p)| p)
+        .collect()
+}
+
+/// The same config and seed run without interruption by `itsdem simulate`, once per test
+/// binary.
+fn reference() -> &'static Path {
+    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let out = Command::new(BIN)
+            .arg("simulate")
+            .arg(smoke())
+            .args(["--threads", "1", "--out"])
+            .arg(dir.path())
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        dir
+    })
+    .path()
+}
+
+fn summary_without_wall_time(dir: &Path) -> Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    let mut summary: Value = serde_json::from_str(&text).unwrap();
+    summary.as_object_mut().unwrap().remove("wall_s");
+    summary
+}
+
+/// The finished run in `dir` has the same results as the uninterrupted reference.
+fn assert_same_as_reference(dir: &Path) {
+    let reference = reference();
+    assert_eq!(
+        summary_without_wall_time(dir),
+        summary_without_wall_time(reference)
+    );
+    let ours = std::fs::read(dir.join("history.csv")).unwrap();
+    let theirs = std::fs::read(reference.join("history.csv")).unwrap();
+    assert!(ours == theirs, "history.csv differs from the reference");
+}
+
+fn wait_finished(root: &Path, name: &str) {
+    wait_until("the run to finish", || state(root, name) == "finished");
+}
+
+#[test]
+fn start_status_pause_continue_save_stop() {
+    let root = tempfile::tempdir().unwrap();
+    let root = root.path();
+    start_slow(root, "life", &["--checkpoint-every", "1h"]);
+    let s = status(root, "life");
+    assert_eq!(s["state"], "running");
+    for key in [
+        "name",
+        "state",
+        "step",
+        "sim_time_s",
+        "top_displacement_mm",
+        "load_n",
+        "peak_load_n",
+        "broken_bonds",
+        "last_checkpoint_age_s",
+    ] {
+        assert!(s.get(key).is_some(), "status --json lacks {key}: {s}");
+    }
+    wait_until("the first steps", || step(root, "life") > 0);
+
+    let said = ok(root, &["pause", "life"]);
+    assert!(said.contains("paused"), "{said}");
+    assert_eq!(state(root, "life"), "paused");
+    let paused_at = step(root, "life");
+    std::thread::sleep(Duration::from_millis(400));
+    assert_eq!(step(root, "life"), paused_at, "steps moved while paused");
+
+    ok(root, &["continue", "life"]);
+    wait_until("steps after continue", || step(root, "life") > paused_at);
+    assert_eq!(state(root, "life"), "running");
+
+    let before = checkpoints(root, "life");
+    let said = ok(root, &["save", "life"]);
+    assert!(said.contains("checkpoint"), "{said}");
+    let after = checkpoints(root, "life");
+    assert_eq!(after.len(), before.len() + 1);
+    let newest = after.last().unwrap();
+    let hash = folder(root, "life").read_record().unwrap().config_hash;
+    let saved = checkpoint::load(newest, &hash).expect("the new checkpoint verifies");
+    assert!(saved.header.step > paused_at);
+    assert!(
+        status(root, "life")["last_checkpoint_age_s"]
+            .as_f64()
+            .unwrap()
+            < 60.0
+    );
+
+    let said = ok(root, &["stop", "life"]);
+    assert!(said.contains("stopped"), "{said}");
+    wait_until("the daemon to exit", || !folder(root, "life").is_live());
+    assert_eq!(state(root, "life"), "stopped");
+    assert!(!root.join("life/control.sock").exists());
+    assert!(root.join("life/history.csv").is_file());
+    assert!(!root.join("life/summary.json").exists());
+    let last = checkpoints(root, "life").pop().unwrap();
+    let final_step = checkpoint::load(&last, &hash).unwrap().header.step;
+    assert_eq!(step(root, "life"), final_step);
+    let err = fails(root, &["pause", "life"]);
+    assert!(err.contains("no live daemon"), "{err}");
+}
+
+#[test]
+fn sigkill_then_resume_gives_the_uninterrupted_results() {
+    reference();
+    let root = tempfile::tempdir().unwrap();
+    let root = root.path();
+    start(root, "killed", &["--checkpoint-every", "1s"]);
+    wait_until("a periodic checkpoint", || {
+        !checkpoints(root, "killed").is_empty()
+    });
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .subsec_nanos();
+    let delay = Duration::from_millis(u64::from(nanos % 1500));
+    println!("killing the daemon {delay:?} after its first checkpoint");
+    std::thread::sleep(delay);
+    sigkill(daemon_pid(root, "killed"));
+    wait_until("the lock to be free", || !folder(root, "killed").is_live());
+    let s = status(root, "killed");
+    assert_eq!(s["state"], "crashed-resumable");
+    assert!(s["resume_command"]
+        .as_str()
+        .unwrap()
+        .contains("itsdem resume killed"));
+    let listed = ok(root, &["ls"]);
+    assert!(listed.contains("crashed-resumable"), "{listed}");
+    assert!(listed.contains("itsdem resume killed"), "{listed}");
+
+    ok(root, &["resume", "killed", "--threads", "2"]);
+    wait_finished(root, "killed");
+    wait_until("the daemon to exit", || !folder(root, "killed").is_live());
+    assert_same_as_reference(&root.join("killed"));
+    assert!(!root.join("killed/control.sock").exists());
+}
+
+#[test]
+fn a_truncated_and_a_bit_flipped_checkpoint_fall_back_to_the_previous_one() {
+    reference();
+    let root = tempfile::tempdir().unwrap();
+    let root = root.path();
+    start(root, "damaged", &["--checkpoint-every", "1h"]);
+    wait_until("the first steps", || step(root, "damaged") > 0);
+    ok(root, &["pause", "damaged"]);
+    ok(root, &["save", "damaged"]);
+    let first = checkpoints(root, "damaged");
+    assert_eq!(first.len(), 1);
+    let hash = folder(root, "damaged").read_record().unwrap().config_hash;
+    let good_step = checkpoint::load(&first[0], &hash).unwrap().header.step;
+    ok(root, &["continue", "damaged"]);
+    wait_until("more steps", || step(root, "damaged") > good_step);
+    ok(root, &["pause", "damaged"]);
+    ok(root, &["save", "damaged"]);
+    ok(root, &["stop", "damaged"]);
+    wait_until("the daemon to exit", || !folder(root, "damaged").is_live());
+    let files = checkpoints(root, "damaged");
+    assert_eq!(files.len(), 3);
+
+    let newest = &files[2];
+    let len = std::fs::metadata(newest).unwrap().len();
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(newest)
+        .unwrap()
+        .set_len(len - 100)
+        .unwrap();
+    let mut bytes = std::fs::read(&files[1]).unwrap();
+    let at = bytes.len() * 2 / 3;
+    bytes[at] ^= 0x04;
+    std::fs::write(&files[1], bytes).unwrap();
+
+    ok(root, &["resume", "damaged"]);
+    let log = std::fs::read_to_string(root.join("damaged/daemon.log")).unwrap();
+    assert!(log.contains("truncated"), "{log}");
+    assert!(log.contains("payload checksum mismatch"), "{log}");
+    let resumed = format!("resuming from {} at step {good_step}", files[0].display());
+    assert!(log.contains(&resumed), "{log}");
+    assert!(root
+        .join("damaged/checkpoint-00000003.bin.corrupt")
+        .is_file());
+    assert!(root
+        .join("damaged/checkpoint-00000002.bin.corrupt")
+        .is_file());
+    wait_finished(root, "damaged");
+    assert_same_as_reference(&root.join("damaged"));
+}
+
+/// Follows a run's status in a child process; its lines arrive on the channel.
+fn follower(root: &Path, name: &str) -> (Child, mpsc::Receiver<Value>) {
+    let mut child = Command::new(BIN)
+        .args(["status", name, "--follow", "--json", "--dir"])
+        .arg(root)
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = child.stdout.take().unwrap();
+    let (to, from) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines() {
+            let Ok(line) = line else { return };
+            if to.send(serde_json::from_str(&line).unwrap()).is_err() {
+                return;
+            }
+        }
+    });
+    (child, from)
+}
+
+fn next_step(lines: &mpsc::Receiver<Value>) -> u64 {
+    let line = lines
+        .recv_timeout(PATIENCE)
+        .expect("the follower prints updates");
+    line["step"].as_u64().unwrap()
+}
+
+#[test]
+fn two_clients_at_once_one_killed_mid_stream_and_a_stalled_one() {
+    let root = tempfile::tempdir().unwrap();
+    let root = root.path();
+    start_slow(root, "watched", &[]);
+    let (mut one, one_lines) = follower(root, "watched");
+    let (mut two, two_lines) = follower(root, "watched");
+    let a = next_step(&one_lines);
+    let b = next_step(&two_lines);
+    assert!(next_step(&one_lines) > a);
+    assert!(next_step(&two_lines) > b);
+
+    // A client that subscribes and never reads.
+    let mut stalled = connect(root, "watched");
+    send_frame(
+        &mut stalled,
+        &protocol::encode(&ClientMessage::Subscribe {
+            interval_ms: 1,
+            crack_map_every: 1,
+        })
+        .unwrap(),
+    );
+
+    one.kill().unwrap();
+    one.wait().unwrap();
+    let mut last = next_step(&two_lines);
+    for _ in 0..3 {
+        let now = next_step(&two_lines);
+        assert!(now > last, "the stream stalled at step {last}");
+        last = now;
+    }
+    assert!(step(root, "watched") > last);
+    ok(root, &["stop", "watched"]);
+    two.wait().unwrap();
+    drop(stalled);
+}
+
+fn connect(root: &Path, name: &str) -> UnixStream {
+    let mut stream = UnixStream::connect(folder(root, name).socket_path()).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(30)))
+        .unwrap();
+    send_frame(
+        &mut stream,
+        &protocol::encode(&ClientMessage::Hello {
+            protocol: PROTOCOL_VERSION,
+            client: "test".into(),
+        })
+        .unwrap(),
+    );
+    assert!(matches!(
+        read_frame(&mut stream),
+        Some(ServerMessage::Hello { .. })
+    ));
+    stream
+}
+
+fn send_frame(stream: &mut UnixStream, payload: &[u8]) {
+    stream
+        .write_all(&(payload.len() as u32).to_be_bytes())
+        .unwrap();
+    stream.write_all(payload).unwrap();
+}
+
+/// The next message, or None once the daemon closed the connection.
+fn read_frame(stream: &mut UnixStream) -> Option<ServerMessage> {
+    let mut len = [0u8; 4];
+    stream.read_exact(&mut len).ok()?;
+    let mut payload = vec![0; u32::from_be_bytes(len) as usize];
+    stream.read_exact(&mut payload).unwrap();
+    Some(protocol::decode(&payload).unwrap())
+}
+
+fn expect_error_then_close(stream: &mut UnixStream, what: &str) -> String {
+    let message = match read_frame(stream) {
+        Some(ServerMessage::Error { message }) => message,
+        other => panic!("{what}: expected an error reply, got {other:?}"),
+    };
+    assert!(read_frame(stream).is_none(), "{what}: still open");
+    message
+}
+
+#[test]
+fn garbage_oversized_and_wrong_version_frames_leave_the_daemon_running() {
+    let root = tempfile::tempdir().unwrap();
+    let root = root.path();
+    start_slow(root, "robust", &[]);
+    let socket = folder(root, "robust").socket_path();
+    let raw = || {
+        let s = UnixStream::connect(&socket).unwrap();
+        s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+        s
+    };
+
+    let mut s = raw();
+    send_frame(&mut s, b"\xff\xfe garbage \x00\x01");
+    let m = expect_error_then_close(&mut s, "garbage hello");
+    assert!(m.contains("malformed"), "{m}");
+
+    let mut s = raw();
+    s.write_all(&u32::MAX.to_be_bytes()).unwrap();
+    let m = expect_error_then_close(&mut s, "oversized frame");
+    assert!(m.contains("frame"), "{m}");
+
+    let mut s = raw();
+    let hello = ClientMessage::Hello {
+        protocol: PROTOCOL_VERSION + 1,
+        client: "future".into(),
+    };
+    send_frame(&mut s, &protocol::encode(&hello).unwrap());
+    let m = expect_error_then_close(&mut s, "wrong version");
+    assert!(m.contains("protocol version"), "{m}");
+
+    let mut s = raw();
+    send_frame(&mut s, &protocol::encode(&ClientMessage::Status).unwrap());
+    let m = expect_error_then_close(&mut s, "no hello");
+    assert!(m.contains("Hello"), "{m}");
+
+    let mut s = connect(root, "robust");
+    let mut status = protocol::encode(&ClientMessage::Status).unwrap();
+    status.extend_from_slice(b"trailing");
+    send_frame(&mut s, &status);
+    expect_error_then_close(&mut s, "trailing bytes after hello");
+
+    let mut s = connect(root, "robust");
+    send_frame(&mut s, &protocol::encode(&ClientMessage::Status).unwrap());
+    assert!(matches!(read_frame(&mut s), Some(ServerMessage::Status(_))));
+    let before = step(root, "robust");
+    wait_until("steps after the bad clients", || {
+        step(root, "robust") > before
+    });
+    assert_eq!(state(root, "robust"), "running");
+    ok(root, &["stop", "robust"]);
+}
+
+#[test]
+fn a_second_run_with_the_same_name_is_refused() {
+    let root = tempfile::tempdir().unwrap();
+    let root = root.path();
+    start(root, "same", &["--foreground", "--max-steps", "300"]);
+    assert_eq!(state(root, "same"), "finished");
+    assert_eq!(step(root, "same"), 300);
+    let summary = std::fs::read(root.join("same/summary.json")).unwrap();
+    let smoke = smoke();
+    let err = fails(root, &["run", smoke.to_str().unwrap(), "--name", "same"]);
+    assert!(err.contains("already exists"), "{err}");
+    assert_eq!(
+        std::fs::read(root.join("same/summary.json")).unwrap(),
+        summary
+    );
+    let err = fails(root, &["resume", "same"]);
+    assert!(err.contains("finished"), "{err}");
+}
+
+#[test]
+fn resume_all_skips_finished_and_stopped_runs() {
+    let root = tempfile::tempdir().unwrap();
+    let root = root.path();
+    start(root, "done", &["--foreground", "--max-steps", "200"]);
+    start_slow(root, "halted", &[]);
+    ok(root, &["stop", "halted"]);
+    start_slow(root, "crashed", &[]);
+    wait_until("the first steps", || step(root, "crashed") > 0);
+    sigkill(daemon_pid(root, "crashed"));
+    wait_until("the lock to be free", || !folder(root, "crashed").is_live());
+    wait_until("the stopped daemon to exit", || {
+        !folder(root, "halted").is_live()
+    });
+
+    let said = ok(root, &["resume", "--all"]);
+    assert!(said.contains("done: skipped (finished)"), "{said}");
+    assert!(said.contains("halted: skipped (stopped)"), "{said}");
+    assert!(said.contains("crashed: daemon pid"), "{said}");
+    assert_eq!(state(root, "crashed"), "running");
+    assert_eq!(state(root, "halted"), "stopped");
+    assert_eq!(state(root, "done"), "finished");
+    ok(root, &["stop", "crashed"]);
+}
+
+#[test]
+fn a_client_of_another_user_is_refused() {
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 || !Path::new("/usr/bin/setpriv").exists() {
+        println!("skipped: needs root and setpriv to run a client as user nobody");
+        return;
+    }
+    let exe_readable = Command::new("/usr/bin/setpriv")
+        .args([
+            "--reuid=65534",
+            "--regid=65534",
+            "--clear-groups",
+            BIN,
+            "--version",
+        ])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !exe_readable {
+        println!("skipped: user nobody cannot run {BIN}");
+        return;
+    }
+    let root = tempfile::tempdir().unwrap();
+    let root = root.path();
+    start_slow(root, "private", &[]);
+    let as_nobody = || {
+        let out = Command::new("/usr/bin/setpriv")
+            .args(["--reuid=65534", "--regid=65534", "--clear-groups", BIN])
+            .args(["pause", "private", "--dir"])
+            .arg(root)
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        String::from_utf8(out.stderr).unwrap()
+    };
+    use std::os::unix::fs::PermissionsExt;
+    let open = |path: &Path, mode| {
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(mode)).unwrap()
+    };
+    open(root, 0o755);
+    open(&root.join("private"), 0o755);
+    let err = as_nobody();
+    assert!(err.contains("Permission denied"), "socket mode: {err}");
+    // With the socket opened to all, the peer credentials are what refuses.
+    open(&folder(root, "private").socket_path(), 0o666);
+    let err = as_nobody();
+    assert!(err.contains("uid 65534 may not control this run"), "{err}");
+    assert_eq!(state(root, "private"), "running");
+    ok(root, &["stop", "private"]);
+}
