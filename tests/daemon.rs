@@ -256,6 +256,12 @@ fn sigkill_then_resume_gives_the_uninterrupted_results() {
     std::thread::sleep(delay);
     sigkill(daemon_pid(root, "killed"));
     wait_until("the lock to be free", || !folder(root, "killed").is_live());
+    assert!(
+        root.join("killed/control.sock").exists(),
+        "SIGKILL leaves a stale socket"
+    );
+    let err = fails(root, &["save", "killed"]);
+    assert!(err.contains("itsdem resume killed"), "{err}");
     let s = status(root, "killed");
     assert_eq!(s["state"], "crashed-resumable");
     assert!(s["resume_command"]

@@ -231,10 +231,13 @@ pub fn ls(args: LsArgs) -> Result<()> {
     let views = runtime()?.block_on(async {
         let mut views = Vec::new();
         for run in &runs {
-            views.push(view(run).await?);
+            match view(run).await {
+                Ok(v) => views.push(v),
+                Err(e) => eprintln!("{}: {e:#}", run.name),
+            }
         }
-        anyhow::Ok(views)
-    })?;
+        views
+    });
     if args.json {
         println!("{}", serde_json::to_string_pretty(&views)?);
         return Ok(());

@@ -22,6 +22,8 @@ use crate::protocol::{self, ClientMessage, ServerMessage, PROTOCOL_VERSION};
 
 /// A client that does not take a frame within this time is dropped.
 const SEND_TIMEOUT: Duration = Duration::from_secs(10);
+/// A client must say hello within this time.
+const HELLO_TIMEOUT: Duration = Duration::from_secs(10);
 /// Shortest interval between two streamed updates.
 const MIN_INTERVAL: Duration = Duration::from_millis(20);
 
@@ -123,7 +125,11 @@ async fn client(stream: UnixStream, shared: &Shared) -> Result<()> {
         )
         .await;
     }
-    match next_request(&mut conn).await {
+    let hello = tokio::time::timeout(HELLO_TIMEOUT, next_request(&mut conn)).await;
+    let Ok(hello) = hello else {
+        return refuse(&mut conn, format!("no hello within {HELLO_TIMEOUT:?}")).await;
+    };
+    match hello {
         None => return Ok(()),
         Some(Ok(ClientMessage::Hello { protocol, .. })) if protocol == PROTOCOL_VERSION => {}
         Some(Ok(ClientMessage::Hello { protocol, .. })) => {
@@ -249,7 +255,7 @@ async fn stream_updates(
                     rows_sent = history.len();
                     history[from..].to_vec()
                 };
-                let with_map = crack_map_every > 0 && updates % u64::from(crack_map_every) == 0;
+                let with_map = crack_map_every > 0 && updates.is_multiple_of(u64::from(crack_map_every));
                 let crack_map = if with_map { crack_map(shared).await } else { None };
                 updates += 1;
                 send(conn, &ServerMessage::Telemetry { status, recent, crack_map }).await?;
