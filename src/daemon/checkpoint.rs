@@ -359,7 +359,7 @@ mod tests {
         flipped[last] ^= 0x10;
         assert!(reason(&flipped).contains("payload checksum"));
         let mut header_flip = bytes.clone();
-        header_flip[20] ^= 0x01;
+        header_flip[16] ^= 0x01;
         assert!(reason(&header_flip).contains("header checksum"));
         let mut magic = bytes.clone();
         magic[0] = b'X';
