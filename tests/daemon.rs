@@ -22,6 +22,34 @@ fn smoke() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml")
 }
 
+/// A root of runs for one test; daemons still alive when it is dropped (a failed test) are
+/// killed.
+struct TestRoot(tempfile::TempDir);
+
+impl TestRoot {
+    fn new() -> Self {
+        TestRoot(tempfile::tempdir().unwrap())
+    }
+
+    fn path(&self) -> &Path {
+        self.0.path()
+    }
+}
+
+impl Drop for TestRoot {
+    fn drop(&mut self) {
+        for run in RunFolder::list(self.path()).unwrap_or_default() {
+            if !run.is_live() {
+                continue;
+            }
+            if let Some(pid) = run.read_record().ok().and_then(|r| r.pid) {
+                // SAFETY: sending a signal has no memory-safety preconditions.
+                unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+            }
+        }
+    }
+}
+
 /// The smoke config loaded 50 times slower: a run that lasts minutes, for the tests that
 /// need a daemon alive while they talk to it.
 fn slow(root: &Path) -> PathBuf {
@@ -177,7 +205,7 @@ fn wait_finished(root: &Path, name: &str) {
 
 #[test]
 fn start_status_pause_continue_save_stop() {
-    let root = tempfile::tempdir().unwrap();
+    let root = TestRoot::new();
     let root = root.path();
     start_slow(root, "life", &["--checkpoint-every", "1h"]);
     let s = status(root, "life");
@@ -241,7 +269,7 @@ fn start_status_pause_continue_save_stop() {
 #[test]
 fn sigkill_then_resume_gives_the_uninterrupted_results() {
     reference();
-    let root = tempfile::tempdir().unwrap();
+    let root = TestRoot::new();
     let root = root.path();
     start(root, "killed", &["--checkpoint-every", "1s"]);
     wait_until("a periodic checkpoint", || {
@@ -282,7 +310,7 @@ fn sigkill_then_resume_gives_the_uninterrupted_results() {
 #[test]
 fn a_truncated_and_a_bit_flipped_checkpoint_fall_back_to_the_previous_one() {
     reference();
-    let root = tempfile::tempdir().unwrap();
+    let root = TestRoot::new();
     let root = root.path();
     start(root, "damaged", &["--checkpoint-every", "1h"]);
     wait_until("the first steps", || step(root, "damaged") > 0);
@@ -360,7 +388,7 @@ fn next_step(lines: &mpsc::Receiver<Value>) -> u64 {
 
 #[test]
 fn two_clients_at_once_one_killed_mid_stream_and_a_stalled_one() {
-    let root = tempfile::tempdir().unwrap();
+    let root = TestRoot::new();
     let root = root.path();
     start_slow(root, "watched", &[]);
     let (mut one, one_lines) = follower(root, "watched");
@@ -389,7 +417,7 @@ fn two_clients_at_once_one_killed_mid_stream_and_a_stalled_one() {
         assert!(now > last, "the stream stalled at step {last}");
         last = now;
     }
-    assert!(step(root, "watched") > last);
+    wait_until("steps past the stream's", || step(root, "watched") > last);
     ok(root, &["stop", "watched"]);
     two.wait().unwrap();
     drop(stalled);
@@ -442,7 +470,7 @@ fn expect_error_then_close(stream: &mut UnixStream, what: &str) -> String {
 
 #[test]
 fn garbage_oversized_and_wrong_version_frames_leave_the_daemon_running() {
-    let root = tempfile::tempdir().unwrap();
+    let root = TestRoot::new();
     let root = root.path();
     start_slow(root, "robust", &[]);
     let socket = folder(root, "robust").socket_path();
@@ -495,7 +523,7 @@ fn garbage_oversized_and_wrong_version_frames_leave_the_daemon_running() {
 
 #[test]
 fn a_second_run_with_the_same_name_is_refused() {
-    let root = tempfile::tempdir().unwrap();
+    let root = TestRoot::new();
     let root = root.path();
     start(root, "same", &["--foreground", "--max-steps", "300"]);
     assert_eq!(state(root, "same"), "finished");
@@ -514,7 +542,7 @@ fn a_second_run_with_the_same_name_is_refused() {
 
 #[test]
 fn resume_all_skips_finished_and_stopped_runs() {
-    let root = tempfile::tempdir().unwrap();
+    let root = TestRoot::new();
     let root = root.path();
     start(root, "done", &["--foreground", "--max-steps", "200"]);
     start_slow(root, "halted", &[]);
@@ -531,9 +559,21 @@ fn resume_all_skips_finished_and_stopped_runs() {
     assert!(said.contains("done: skipped (finished)"), "{said}");
     assert!(said.contains("halted: skipped (stopped)"), "{said}");
     assert!(said.contains("crashed: daemon pid"), "{said}");
-    assert_eq!(state(root, "crashed"), "running");
-    assert_eq!(state(root, "halted"), "stopped");
-    assert_eq!(state(root, "done"), "finished");
+    let listed: Value = serde_json::from_str(&ok(root, &["ls", "--json"])).unwrap();
+    let states: Vec<(&str, &str)> = listed
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| (v["name"].as_str().unwrap(), v["state"].as_str().unwrap()))
+        .collect();
+    assert_eq!(
+        states,
+        [
+            ("crashed", "running"),
+            ("done", "finished"),
+            ("halted", "stopped")
+        ]
+    );
     ok(root, &["stop", "crashed"]);
 }
 
@@ -558,7 +598,7 @@ fn a_client_of_another_user_is_refused() {
         println!("skipped: user nobody cannot run {BIN}");
         return;
     }
-    let root = tempfile::tempdir().unwrap();
+    let root = TestRoot::new();
     let root = root.path();
     start_slow(root, "private", &[]);
     let as_nobody = || {
@@ -585,4 +625,33 @@ fn a_client_of_another_user_is_refused() {
     assert!(err.contains("uid 65534 may not control this run"), "{err}");
     assert_eq!(state(root, "private"), "running");
     ok(root, &["stop", "private"]);
+}
+
+#[test]
+fn sighup_checkpoints_and_sigterm_checkpoints_and_exits_resumable() {
+    let root = TestRoot::new();
+    let root = root.path();
+    start_slow(root, "signalled", &["--checkpoint-every", "1h"]);
+    wait_until("the first steps", || step(root, "signalled") > 0);
+    let pid = daemon_pid(root, "signalled");
+    // SAFETY: sending a signal has no memory-safety preconditions.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGHUP) }, 0);
+    wait_until("the SIGHUP checkpoint", || {
+        checkpoints(root, "signalled").len() == 1
+    });
+    assert_eq!(state(root, "signalled"), "running");
+    // SAFETY: as above.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
+    wait_until("the daemon to exit", || {
+        !folder(root, "signalled").is_live()
+    });
+    let files = checkpoints(root, "signalled");
+    assert_eq!(files.len(), 2);
+    let hash = folder(root, "signalled").read_record().unwrap().config_hash;
+    let last = checkpoint::load(&files[1], &hash).unwrap();
+    let s = status(root, "signalled");
+    assert_eq!(s["state"], "crashed-resumable");
+    assert_eq!(s["step"].as_u64().unwrap(), last.header.step);
+    let log = std::fs::read_to_string(root.join("signalled/daemon.log")).unwrap();
+    assert!(log.contains("SIGTERM"), "{log}");
 }

@@ -43,13 +43,22 @@ impl Client {
             run: folder.name.clone(),
             version: String::new(),
         };
-        client
-            .send(&ClientMessage::Hello {
-                protocol: PROTOCOL_VERSION,
-                client: format!("itsdem {}", env!("CARGO_PKG_VERSION")),
-            })
-            .await?;
-        match client.receive().await? {
+        let hello = ClientMessage::Hello {
+            protocol: PROTOCOL_VERSION,
+            client: format!("itsdem {}", env!("CARGO_PKG_VERSION")),
+        };
+        // A daemon that refuses this client says why and closes at once, maybe before the
+        // hello is sent: its answer is read either way.
+        let sent = client.send(&hello).await;
+        let answer = client.receive().await;
+        let answer = match answer {
+            Ok(answer) => answer,
+            Err(e) => {
+                sent?;
+                return Err(e);
+            }
+        };
+        match answer {
             Some(ServerMessage::Hello { run, version, .. }) => {
                 client.run = run;
                 client.version = version;
