@@ -183,6 +183,7 @@ pub async fn view(folder: &RunFolder) -> Result<RunView> {
         s.mixture.clone_from(&record.mixture);
         s.seed = record.seed;
         s.last_checkpoint_age_s = age_s(checkpoint::newest_time(&folder.dir));
+        s.steps_per_s = 0.0;
     }
     let mut view = RunView::new(folder, state, status.as_ref());
     view.mixture = record.mixture;

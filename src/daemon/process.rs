@@ -70,6 +70,7 @@ fn drive(folder: &RunFolder) -> Result<Outcome> {
     if record.state == RunState::Stopped {
         record.state = RunState::Running;
     }
+    folder.write_record(&record)?;
     tracing::info!(
         "daemon pid {} for run {:?} in {}",
         std::process::id(),
