@@ -5,7 +5,10 @@
 //! [`MAX_FRAME_BYTES`] of payload; each payload is one message in bincode (serde, standard
 //! configuration). A connection opens with [`ClientMessage::Hello`] answered by
 //! [`ServerMessage::Hello`]; a different [`PROTOCOL_VERSION`] gets [`ServerMessage::Error`] and
-//! the connection is closed.
+//! the connection is closed. A peer whose uid is neither the daemon's nor root's gets
+//! [`ServerMessage::Error`] before any hello. After [`ClientMessage::Subscribe`] the client
+//! may still send requests: their answers come between the [`ServerMessage::Telemetry`]
+//! updates, and a last update with the final state comes when the run ends.
 
 use serde::{Deserialize, Serialize};
 
