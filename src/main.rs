@@ -3,6 +3,8 @@
 use clap::{Parser, Subcommand};
 
 use itsdem::bench::{bench, BenchArgs};
+use itsdem::daemon::{self, LsArgs, NameArgs, ResumeArgs, RunArgs, StatusArgs};
+use itsdem::protocol::ClientMessage;
 use itsdem::report::calibrate::{calibrate, CalibrateArgs};
 use itsdem::report::campaign::{campaign, CampaignArgs};
 use itsdem::report::{report, ReportArgs};
@@ -31,6 +33,22 @@ enum Command {
     Campaign(CampaignArgs),
     /// Fit the global bond area factor of a config to a target mean ITS.
     Calibrate(CalibrateArgs),
+    /// Start a long run as a daemon with periodic checkpoints.
+    Run(RunArgs),
+    /// Continue a run (or every unfinished run) from its newest good checkpoint.
+    Resume(ResumeArgs),
+    /// List the runs with their state.
+    Ls(LsArgs),
+    /// Show one run's state.
+    Status(StatusArgs),
+    /// Pause a running run.
+    Pause(NameArgs),
+    /// Continue a paused run.
+    Continue(NameArgs),
+    /// Write a checkpoint now.
+    Save(NameArgs),
+    /// Checkpoint and end a run (it can be resumed later).
+    Stop(NameArgs),
 }
 
 fn init_threads(threads: Option<usize>) -> anyhow::Result<()> {
@@ -53,6 +71,14 @@ fn main() -> std::process::ExitCode {
         Command::Report(args) => report(args),
         Command::Campaign(args) => campaign(args),
         Command::Calibrate(args) => calibrate(args),
+        Command::Run(args) => daemon::run(args),
+        Command::Resume(args) => daemon::resume(args),
+        Command::Ls(args) => daemon::ls(args),
+        Command::Status(args) => daemon::status(args),
+        Command::Pause(args) => daemon::command(args, ClientMessage::Pause),
+        Command::Continue(args) => daemon::command(args, ClientMessage::Continue),
+        Command::Save(args) => daemon::command(args, ClientMessage::Save),
+        Command::Stop(args) => daemon::command(args, ClientMessage::Stop),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
