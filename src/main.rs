@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 use itsdem::daemon::{self, LsArgs, NameArgs, ResumeArgs, RunArgs, StatusArgs};
 use itsdem::protocol::ClientMessage;
 use itsdem::simulate::{simulate, SimulateArgs};
+use itsdem::tui::{self, AttachArgs};
 
 #[derive(Parser)]
 #[command(
@@ -37,6 +38,8 @@ enum Command {
     Save(NameArgs),
     /// Checkpoint and end a run (it can be resumed later).
     Stop(NameArgs),
+    /// Watch and steer a run in a terminal UI (d detaches, the run goes on).
+    Attach(AttachArgs),
 }
 
 fn init_threads(threads: Option<usize>) -> anyhow::Result<()> {
@@ -63,6 +66,7 @@ fn main() -> std::process::ExitCode {
         Command::Continue(args) => daemon::command(args, ClientMessage::Continue),
         Command::Save(args) => daemon::command(args, ClientMessage::Save),
         Command::Stop(args) => daemon::command(args, ClientMessage::Stop),
+        Command::Attach(args) => tui::attach(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

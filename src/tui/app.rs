@@ -83,15 +83,11 @@ impl App {
             }
             ClientEvent::Message(message) => self.on_message(*message),
             ClientEvent::Disconnected { reason } => {
-                let ended = self
-                    .status
-                    .as_ref()
-                    .filter(|s| matches!(s.state, RunState::Finished | RunState::Stopped));
-                let reason = match ended {
-                    Some(s) if self.connection == Connection::Live => {
-                        format!("the run is {} and its daemon has exited", s.state.as_str())
+                let reason = match self.ended() {
+                    Some(state) => {
+                        format!("the run is {} and its daemon has exited", state.as_str())
                     }
-                    _ => reason,
+                    None => reason,
                 };
                 self.connection = Connection::Lost { reason };
             }
@@ -132,6 +128,14 @@ impl App {
         let keep = self.history.partition_point(|r| r.step < first.step);
         self.history.truncate(keep);
         self.history.extend(rows);
+    }
+
+    /// The state of a run that has ended (finished or stopped), as last reported.
+    pub fn ended(&self) -> Option<RunState> {
+        self.status
+            .as_ref()
+            .map(|s| s.state)
+            .filter(|s| matches!(s, RunState::Finished | RunState::Stopped))
     }
 
     /// Reacts to a key; returns what to send or whether to leave.

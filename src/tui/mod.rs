@@ -1,10 +1,12 @@
 //! `itsdem attach`: the terminal UI of a run. [`app`] holds the state, [`render`] draws it,
-//! [`crackmap`] rasterises the specimen, [`client`] talks to the daemon and [`picker`] chooses
-//! among several live runs; this module owns the terminal and the event loop.
+//! [`crackmap`] rasterises the specimen, [`client`] talks to the daemon, [`picker`] chooses
+//! among several live runs and [`open`] finds the run and reads its folder; this module owns
+//! the terminal and the event loop.
 
 pub mod app;
 pub mod client;
 pub mod crackmap;
+pub mod open;
 pub mod picker;
 pub mod render;
 
@@ -21,6 +23,8 @@ use tokio::sync::mpsc;
 use crate::tui::app::{App, Look, Request};
 use crate::tui::client::{run_connection, ClientOptions};
 use crate::tui::crackmap::Glyphs;
+
+pub use open::attach;
 
 /// `itsdem attach [NAME] [--dir DIR] [--ascii]`.
 #[derive(Debug, Clone, clap::Args)]

@@ -108,6 +108,9 @@ fn banner_text(app: &App) -> Option<String> {
     match &app.connection {
         Connection::Live => None,
         Connection::Connecting => Some(format!("connecting to the daemon of {name}...")),
+        Connection::Lost { reason } if app.ended() == Some(RunState::Finished) => {
+            Some(format!("ENDED: {reason}. Showing its final picture."))
+        }
         Connection::Lost { reason } => Some(format!(
             "DISCONNECTED: {reason}. Showing the last picture; reconnecting when the run is \
              resumed (itsdem resume {name})."
@@ -128,7 +131,9 @@ fn render_title(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
         if let Some(reason) = status.telemetry.stop_reason {
             state.push_str(&format!(" ({})", reason.as_str()));
         }
-        if !matches!(app.connection, Connection::Live | Connection::ReadOnly) {
+        if !matches!(app.connection, Connection::Live | Connection::ReadOnly)
+            && app.ended().is_none()
+        {
             state.push_str(" (last seen)");
         }
         spans.push(Span::styled(state, theme.state(status.state)));
@@ -236,8 +241,11 @@ fn render_chart(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
         .graph_type(GraphType::Line)
         .style(theme.fg(Color::Cyan))
         .data(&points);
-    let x_labels = [0.0, x_max / 2.0, x_max].map(|v| Span::raw(format!("{v:.3}")));
-    let y_labels = [y_min, (y_min + y_max) / 2.0, y_max].map(|v| Span::raw(format!("{v:.0}")));
+    let x_digits = label_digits(x_max);
+    let y_digits = label_digits(y_max - y_min);
+    let x_labels = [0.0, x_max / 2.0, x_max].map(|v| Span::raw(format!("{v:.x_digits$}")));
+    let y_labels =
+        [y_min, (y_min + y_max) / 2.0, y_max].map(|v| Span::raw(format!("{v:.y_digits$}")));
     let chart = Chart::new(vec![dataset])
         .block(block)
         .x_axis(
@@ -253,6 +261,13 @@ fn render_chart(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
                 .style(theme.label()),
         );
     frame.render_widget(chart, area);
+}
+
+/// Decimals that tell axis labels apart on an axis spanning `span`: three significant digits
+/// for the largest label.
+fn label_digits(span: f64) -> usize {
+    let magnitude = span.abs().max(1e-12).log10().floor();
+    (2.0 - magnitude).clamp(0.0, 6.0) as usize
 }
 
 /// Width of a sparkline's label column.
@@ -391,15 +406,19 @@ fn render_footer(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
         return;
     }
     let paused = app.status.as_ref().map(|s| s.state) == Some(RunState::Paused);
-    let keys = [
-        ("p", if paused { "continue" } else { "pause" }),
-        ("s", "save"),
-        ("x", "stop"),
-        ("d", "detach"),
-        ("?", "help"),
-    ];
+    let keys: &[(&str, &str)] = if app.connection == Connection::ReadOnly {
+        &[("q", "quit"), ("?", "help")]
+    } else {
+        &[
+            ("p", if paused { "continue" } else { "pause" }),
+            ("s", "save"),
+            ("x", "stop"),
+            ("d", "detach"),
+            ("?", "help"),
+        ]
+    };
     let mut spans = Vec::new();
-    for (key, action) in keys {
+    for (key, action) in keys.iter().copied() {
         spans.push(Span::styled(format!(" {key}"), theme.title()));
         spans.push(Span::raw(format!(" {action}")));
     }
