@@ -1029,3 +1029,110 @@ mod picker {
         }
     }
 }
+
+mod from_files {
+    use super::*;
+    use itsdem::daemon::checkpoint;
+    use itsdem::daemon::runfolder::{RunFolder, RunRecord};
+    use itsdem::tui::open::app_from_files;
+
+    /// A run folder as a daemon leaves it: record, history, summary and a checkpoint of a
+    /// smoke run cut short at 20 000 steps.
+    fn run_folder(
+        root: &std::path::Path,
+        state: RunState,
+    ) -> (RunFolder, itsdem::model::Simulation) {
+        let config =
+            itsdem::config::Config::load(std::path::Path::new("configs/smoke.toml")).unwrap();
+        let mut sim = itsdem::simulate::build(&config, config.seed).unwrap();
+        sim.set_max_steps(Some(20_000));
+        while !sim.is_finished() {
+            sim.advance(5_000);
+        }
+        let hash = config.hash();
+        let folder = RunFolder::create(root, "done").unwrap();
+        let mut status = fixture_status(state);
+        status.telemetry = sim.telemetry();
+        folder
+            .write_record(&RunRecord {
+                name: "done".to_string(),
+                mixture: config.mixture.clone(),
+                seed: config.seed,
+                config_hash: hash.clone(),
+                threads: Some(1),
+                checkpoint_every_s: 600,
+                max_steps: Some(20_000),
+                state,
+                pid: None,
+                status: Some(status),
+            })
+            .unwrap();
+        itsdem::output::write_history(&folder.dir, sim.history()).unwrap();
+        if state == RunState::Finished {
+            itsdem::output::write_summary(&folder.dir, &sim.summary(12.5, &hash)).unwrap();
+        }
+        checkpoint::write(&folder.dir, &checkpoint::encode(&sim, &hash, 12.5).unwrap()).unwrap();
+        (folder, sim)
+    }
+
+    #[test]
+    fn a_finished_run_opens_read_only_with_its_files() {
+        let root = tempfile::tempdir().unwrap();
+        let (folder, sim) = run_folder(root.path(), RunState::Finished);
+        let look = Look {
+            glyphs: Glyphs::Unicode,
+            color: true,
+        };
+        let (app, state) = app_from_files(&folder, look).unwrap();
+        assert_eq!(state, RunState::Finished);
+        assert_eq!(app.connection, Connection::ReadOnly);
+        assert_eq!(app.history, sim.history());
+        assert_eq!(app.crack_map, Some(CrackMap::of(&sim)));
+        let status = app.status.as_ref().unwrap();
+        let summary = sim.summary(12.5, "");
+        assert_eq!(status.telemetry.peak_load_n, summary.peak_load_n);
+        assert_eq!(status.telemetry.stop_reason, Some(StopReason::MaxSteps));
+        assert_eq!(status.wall_s, 12.5);
+        assert_eq!(status.mixture, "SMOKE");
+        assert!(status.last_checkpoint_age_s.is_some());
+        assert_eq!(app.last_result, None);
+        let text = lines(&draw(&app, 80, 24));
+        assert!(text[3].starts_with("READ-ONLY"), "{}", text[3]);
+        assert!(text[1].contains("step 20000"), "{}", text[1]);
+    }
+
+    #[test]
+    fn a_run_without_its_daemon_waits_for_it() {
+        let root = tempfile::tempdir().unwrap();
+        let (folder, _) = run_folder(root.path(), RunState::Running);
+        let look = Look {
+            glyphs: Glyphs::Ascii,
+            color: false,
+        };
+        let (app, state) = app_from_files(&folder, look).unwrap();
+        assert_eq!(state, RunState::CrashedResumable);
+        let Connection::Lost { reason } = &app.connection else {
+            panic!("{:?}", app.connection);
+        };
+        assert!(reason.contains("crashed-resumable"), "{reason}");
+        assert!(app.crack_map.is_some() && !app.history.is_empty());
+    }
+
+    #[test]
+    fn a_damaged_history_is_reported_not_fatal() {
+        let root = tempfile::tempdir().unwrap();
+        let (folder, _) = run_folder(root.path(), RunState::Finished);
+        let path = folder.dir.join(itsdem::output::HISTORY_FILE);
+        let mut text = std::fs::read_to_string(&path).unwrap();
+        text.push_str("12,not-a-number\n");
+        std::fs::write(&path, text).unwrap();
+        let look = Look {
+            glyphs: Glyphs::Ascii,
+            color: false,
+        };
+        let (app, _) = app_from_files(&folder, look).unwrap();
+        let note = app.last_result.unwrap();
+        assert!(note.contains("history.csv"), "{note}");
+        assert!(app.crack_map.is_some());
+    }
+}

@@ -418,7 +418,7 @@ fn render_footer(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
         ]
     };
     let mut spans = Vec::new();
-    for (key, action) in keys.iter().copied() {
+    for &(key, action) in keys {
         spans.push(Span::styled(format!(" {key}"), theme.title()));
         spans.push(Span::raw(format!(" {action}")));
     }
