@@ -43,13 +43,22 @@ impl Client {
             run: folder.name.clone(),
             version: String::new(),
         };
-        client
-            .send(&ClientMessage::Hello {
-                protocol: PROTOCOL_VERSION,
-                client: format!("itsdem {}", env!("CARGO_PKG_VERSION")),
-            })
-            .await?;
-        match client.receive().await? {
+        let hello = ClientMessage::Hello {
+            protocol: PROTOCOL_VERSION,
+            client: format!("itsdem {}", env!("CARGO_PKG_VERSION")),
+        };
+        // A daemon that refuses this client says why and closes at once, maybe before the
+        // hello is sent: its answer is read either way.
+        let sent = client.send(&hello).await;
+        let answer = client.receive().await;
+        let answer = match answer {
+            Ok(answer) => answer,
+            Err(e) => {
+                sent?;
+                return Err(e);
+            }
+        };
+        match answer {
             Some(ServerMessage::Hello { run, version, .. }) => {
                 client.run = run;
                 client.version = version;
@@ -174,6 +183,7 @@ pub async fn view(folder: &RunFolder) -> Result<RunView> {
         s.mixture.clone_from(&record.mixture);
         s.seed = record.seed;
         s.last_checkpoint_age_s = age_s(checkpoint::newest_time(&folder.dir));
+        s.steps_per_s = 0.0;
     }
     let mut view = RunView::new(folder, state, status.as_ref());
     view.mixture = record.mixture;
@@ -231,10 +241,13 @@ pub fn ls(args: LsArgs) -> Result<()> {
     let views = runtime()?.block_on(async {
         let mut views = Vec::new();
         for run in &runs {
-            views.push(view(run).await?);
+            match view(run).await {
+                Ok(v) => views.push(v),
+                Err(e) => eprintln!("{}: {e:#}", run.name),
+            }
         }
-        anyhow::Ok(views)
-    })?;
+        views
+    });
     if args.json {
         println!("{}", serde_json::to_string_pretty(&views)?);
         return Ok(());
