@@ -1,6 +1,7 @@
 //! `itsdem attach` end to end: a real daemon on the smoke specimen, watched from a real terminal
-//! (a tmux pane of 100 x 30, driven with send-keys and read with capture-pane). Skipped, with a
-//! message, where tmux is not installed.
+//! (a tmux pane of 100 x 30, driven with send-keys and read with capture-pane): attach, watch the
+//! load rise, pause, continue, detach, attach again, stop from the screen, resume. Skipped, with
+//! a message, where tmux is not installed.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -237,6 +238,17 @@ fn attach_watch_pause_detach_and_attach_again() {
     assert!(title(&screen).contains("STOPPED"), "{}", screen.join("\n"));
     assert!(screen.iter().any(|l| l.contains("crack map")));
     assert_eq!(status(&root, run)["state"], "stopped");
+
+    // Resume it: the screen reconnects by itself.
+    let out = itsdem(&root, &["resume", run]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    tmux.wait_for("the reconnection", "second", |s| {
+        title(s).contains("RUNNING") && !s.iter().any(|l| l.contains("DISCONNECTED"))
+    });
     tmux.keys("second", "q");
     tmux.wait_for("the client to exit", "second", |s| {
         s.iter().any(|l| l.contains("ATTACH-EXIT=0"))

@@ -1,4 +1,4 @@
-//! The list of runs shown when several are live and no name was given: the columns of
+//! The list of runs shown when no name was given and not exactly one run is live: the columns of
 //! `itsdem ls`, arrows or j/k to move, Enter to attach, q or Esc to leave.
 
 use anyhow::{Context, Result};
@@ -109,7 +109,7 @@ pub fn render_picker(frame: &mut Frame, picker: &Picker, look: Look) {
     .block(
         Block::default()
             .borders(Borders::ALL)
-            .title(" several runs are live: pick one "),
+            .title(" runs (as itsdem ls): pick one "),
     )
     .row_highlight_style(Style::default().add_modifier(Modifier::REVERSED))
     .highlight_symbol(pointer);
