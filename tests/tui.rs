@@ -713,6 +713,12 @@ mod screen {
             after[3]
         );
         assert!(after[0].contains("(last seen)"));
+        // The whole message fits, on a second line at 80 columns.
+        assert!(
+            after[4].contains("itsdem resume fixture-run"),
+            "{}",
+            after[4]
+        );
         // Header figures and the crack map are still there.
         assert_eq!(before[1], after[1]);
         assert!(find(&after, " crack map ").is_some());

@@ -28,10 +28,18 @@ pub fn render(frame: &mut Frame, app: &App) {
     };
     let area = frame.area();
     let banner = banner_text(app);
+    // One line, or two when the text is longer than the screen is wide.
+    let banner_height = banner.as_ref().map_or(0, |text| {
+        if text.chars().count() > usize::from(area.width) {
+            2
+        } else {
+            1
+        }
+    });
     let rows = Layout::vertical([
         Constraint::Length(1),
         Constraint::Length(2),
-        Constraint::Length(u16::from(banner.is_some())),
+        Constraint::Length(banner_height),
         Constraint::Min(0),
         Constraint::Length(1),
     ])
@@ -39,7 +47,10 @@ pub fn render(frame: &mut Frame, app: &App) {
     render_title(frame, rows[0], app, &theme);
     render_figures(frame, rows[1], app, &theme);
     if let Some(text) = banner {
-        frame.render_widget(Paragraph::new(text).style(theme.alert()), rows[2]);
+        let paragraph = Paragraph::new(text)
+            .style(theme.alert())
+            .wrap(ratatui::widgets::Wrap { trim: true });
+        frame.render_widget(paragraph, rows[2]);
     }
     render_body(frame, rows[3], app, &theme);
     render_footer(frame, rows[4], app, &theme);
