@@ -9,6 +9,7 @@ use itsdem::report::calibrate::{calibrate, CalibrateArgs};
 use itsdem::report::campaign::{campaign, CampaignArgs};
 use itsdem::report::{report, ReportArgs};
 use itsdem::simulate::{simulate, SimulateArgs};
+use itsdem::tui::{self, AttachArgs};
 
 #[derive(Parser)]
 #[command(
@@ -49,6 +50,8 @@ enum Command {
     Save(NameArgs),
     /// Checkpoint and end a run (it can be resumed later).
     Stop(NameArgs),
+    /// Watch and steer a run in a terminal UI (d detaches, the run goes on).
+    Attach(AttachArgs),
 }
 
 fn init_threads(threads: Option<usize>) -> anyhow::Result<()> {
@@ -79,6 +82,7 @@ fn main() -> std::process::ExitCode {
         Command::Continue(args) => daemon::command(args, ClientMessage::Continue),
         Command::Save(args) => daemon::command(args, ClientMessage::Save),
         Command::Stop(args) => daemon::command(args, ClientMessage::Stop),
+        Command::Attach(args) => tui::attach(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
