@@ -617,9 +617,13 @@ fn calibrate_meets_a_target_without_touching_the_config() {
         .unwrap_or_else(|| panic!("no TOML line in {stdout:?}"))
         .parse()
         .unwrap();
+    let shipped = itsdem::config::Config::load(std::path::Path::new(SMOKE))
+        .unwrap()
+        .model
+        .bond_area_factor;
     assert!(
-        factor > 1.0,
-        "a stronger specimen needs larger bonds: {factor}"
+        factor > shipped,
+        "a stronger specimen needs larger bonds: {factor} against {shipped}"
     );
     assert_eq!(
         std::fs::read(SMOKE).unwrap(),
