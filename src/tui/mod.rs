@@ -98,10 +98,7 @@ enum Input {
 }
 
 /// Reads terminal events on a thread of its own until `stop` is set.
-fn spawn_input(
-    stop: Arc<AtomicBool>,
-    sender: mpsc::UnboundedSender<Input>,
-) -> std::thread::JoinHandle<()> {
+fn spawn_input(stop: Arc<AtomicBool>, sender: mpsc::UnboundedSender<Input>) {
     std::thread::spawn(move || {
         while !stop.load(Ordering::Relaxed) {
             let input = match crossterm::event::poll(Duration::from_millis(100)) {
@@ -119,7 +116,7 @@ fn spawn_input(
                 return;
             }
         }
-    })
+    });
 }
 
 /// Runs the attach screen until the user detaches, the terminal goes or a signal arrives.
@@ -135,7 +132,7 @@ where
         .context("cannot start the event loop")?;
     let stop = Arc::new(AtomicBool::new(false));
     let (input_sender, mut inputs) = mpsc::unbounded_channel();
-    let input_thread = spawn_input(stop.clone(), input_sender);
+    spawn_input(stop.clone(), input_sender);
     let result = runtime.block_on(async {
         use tokio::signal::unix::{signal, SignalKind};
         let (request_sender, requests) = mpsc::unbounded_channel();
@@ -176,8 +173,10 @@ where
         }
         anyhow::Ok(())
     });
+    // The keyboard thread stops at its next poll. It is not joined: when the terminal has
+    // gone (a dropped SSH session), crossterm's poll never returns, and waiting for it would
+    // keep a headless client alive and spinning.
     stop.store(true, Ordering::Relaxed);
-    let _ = input_thread.join();
     result
 }
 
