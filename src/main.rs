@@ -66,27 +66,8 @@ fn init_threads(threads: Option<usize>) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Short-lived commands end quietly when their output pipe closes (`itsdem ls | head`), as
-/// command-line tools do. A daemon and the attached UI keep Rust's default of ignoring
-/// SIGPIPE: a client that hangs up must not kill them.
-fn quiet_on_closed_pipe(command: &Command) {
-    let long_lived = match command {
-        Command::Run(args) => args.foreground,
-        Command::Resume(args) => args.foreground,
-        Command::Attach(_) => true,
-        _ => false,
-    };
-    if !long_lived {
-        // SAFETY: called first thing in main, before any other thread exists.
-        unsafe {
-            libc::signal(libc::SIGPIPE, libc::SIG_DFL);
-        }
-    }
-}
-
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    quiet_on_closed_pipe(&cli.command);
     let result = match cli.command {
         Command::Simulate(args) => init_threads(args.threads).and_then(|_| simulate(args)),
         Command::Bench(args) => init_threads(args.threads).and_then(|_| bench(args)),

@@ -3,8 +3,10 @@
 //! load rise, pause, continue, detach, attach again, stop from the screen, resume. Skipped, with
 //! a message, where tmux is not installed.
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_itsdem");
@@ -14,24 +16,11 @@ const PATIENCE: Duration = Duration::from_secs(180);
 /// The smoke config loaded 5 times slower, so that the test can watch the load rise and pause
 /// the run before the specimen fails.
 fn slow_config(root: &Path) -> PathBuf {
-    let smoke = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml");
-    let mut config: toml::Table = std::fs::read_to_string(smoke).unwrap().parse().unwrap();
-    let loading = config["loading"].as_table_mut().unwrap();
-    let rate = loading["rate_mm_per_min"].as_float().unwrap();
-    loading.insert("rate_mm_per_min".into(), (rate / 5.0).into());
-    let path = root.join("slow.toml");
-    std::fs::write(&path, toml::to_string(&config).unwrap()).unwrap();
-    path
+    common::slow_smoke_config(root, 5.0)
 }
 
 fn itsdem(root: &Path, args: &[&str]) -> Output {
-    Command::new(BIN)
-        .args(args)
-        .arg("--dir")
-        .arg(root)
-        .stdin(Stdio::null())
-        .output()
-        .expect("itsdem runs")
+    common::itsdem_in(root, args)
 }
 
 fn status(root: &Path, name: &str) -> serde_json::Value {

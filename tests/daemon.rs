@@ -1,6 +1,8 @@
 //! The daemon against real processes: `itsdem run`, its control socket and the CLI clients,
 //! each test in a root of its own, all on configs/smoke.toml.
 
+mod common;
+
 use std::io::{BufRead, BufReader, Read, Write};
 use std::os::unix::net::UnixStream;
 use std::path::{Path, PathBuf};
@@ -53,24 +55,11 @@ impl Drop for TestRoot {
 /// The smoke config loaded 50 times slower: a run that lasts minutes, for the tests that
 /// need a daemon alive while they talk to it.
 fn slow(root: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(smoke()).unwrap();
-    let mut config: toml::Table = text.parse().unwrap();
-    let loading = config["loading"].as_table_mut().unwrap();
-    let rate = loading["rate_mm_per_min"].as_float().unwrap();
-    loading.insert("rate_mm_per_min".into(), (rate / 50.0).into());
-    let path = root.join("slow.toml");
-    std::fs::write(&path, toml::to_string(&config).unwrap()).unwrap();
-    path
+    common::slow_smoke_config(root, 50.0)
 }
 
 fn itsdem(root: &Path, args: &[&str]) -> Output {
-    Command::new(BIN)
-        .args(args)
-        .arg("--dir")
-        .arg(root)
-        .stdin(Stdio::null())
-        .output()
-        .expect("itsdem runs")
+    common::itsdem_in(root, args)
 }
 
 /// Runs itsdem and returns its stdout, failing the test with its stderr when it fails.

@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
 
 use itsdem::config::Config;
 
@@ -29,4 +30,28 @@ pub fn elastic_config(diameter_mm: f64, strip_width_mm: f64) -> Config {
     c.fracture.ss_max_kpa *= 1e6;
     c.fracture.gs_kpa_mm *= 1e12;
     c
+}
+
+/// The smoke config with its loading rate divided by `divisor`, written into `root`: a run
+/// that lives long enough for a client to watch and steer it.
+pub fn slow_smoke_config(root: &Path, divisor: f64) -> PathBuf {
+    let text = std::fs::read_to_string(repo_path("configs/smoke.toml")).unwrap();
+    let mut config: toml::Table = text.parse().unwrap();
+    let loading = config["loading"].as_table_mut().unwrap();
+    let rate = loading["rate_mm_per_min"].as_float().unwrap();
+    loading.insert("rate_mm_per_min".into(), (rate / divisor).into());
+    let path = root.join("slow.toml");
+    std::fs::write(&path, toml::to_string(&config).unwrap()).unwrap();
+    path
+}
+
+/// Runs the itsdem binary with `args` on the runs root `root`.
+pub fn itsdem_in(root: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_itsdem"))
+        .args(args)
+        .arg("--dir")
+        .arg(root)
+        .stdin(Stdio::null())
+        .output()
+        .expect("itsdem runs")
 }
