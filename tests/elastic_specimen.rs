@@ -37,9 +37,9 @@ fn centre_stress_of_an_elastic_specimen_follows_hondros() {
     while sim.telemetry().top_displacement_mm < 0.25 {
         sim.advance(500);
     }
-    let t = sim.telemetry();
-    let p = 0.5 * (t.load_top_n + t.load_bottom_n);
-    assert!(p > 1.0, "load {p} {t:?}");
+    let (top, bottom) = sim.loads();
+    let p = 0.5 * (top + bottom);
+    assert!(p > 1.0, "load {p}");
     let d = params.specimen.diameter_m;
     let thickness = params.specimen.thickness_m;
     let nominal = 2.0 * p / (std::f64::consts::PI * d * thickness);

@@ -26,3 +26,19 @@ fn ledger_closes_within_one_percent_on_the_smoke_test() {
     assert!(last.load_top_n < 0.1 * sim.peak().load_n);
     assert!(last.step > sim.peak().step);
 }
+
+#[test]
+fn telemetry_shows_filtered_loads_that_never_exceed_the_peak() {
+    let params = common::smoke_config().to_params();
+    let mut sim = Simulation::new(&params, 3).unwrap();
+    let mut seen_rows = 0;
+    while !sim.is_finished() {
+        sim.advance(777);
+        let t = sim.telemetry();
+        assert!(t.load_top_n <= t.peak_load_n, "{t:?}");
+        // The peak shown is the recorded one, or the load of the window being recorded.
+        assert!(t.peak_load_n >= sim.peak().load_n);
+        seen_rows = sim.history().len();
+    }
+    assert!(seen_rows > 100);
+}

@@ -794,9 +794,28 @@ impl Simulation {
             .map(move |(i, j, f)| (self.positions[i as usize], self.positions[j as usize], -f))
     }
 
+    /// Loads averaged over the steps since the last history row (the last row's loads right
+    /// after one is recorded): the same filtered quantity the peak is taken from.
+    fn filtered_loads(&self) -> (f64, f64) {
+        if self.load_samples > 0 {
+            let n = self.load_samples as f64;
+            (self.load_sum_top / n, self.load_sum_bottom / n)
+        } else {
+            self.history
+                .last()
+                .map_or((self.load_top, self.load_bottom), |r| {
+                    (r.load_top_n, r.load_bottom_n)
+                })
+        }
+    }
+
+    /// The run's figures now. Loads are filtered as in the history, so that the load shown
+    /// never exceeds the peak shown.
     pub fn telemetry(&self) -> Telemetry {
         let travel = self.top_displacement();
         let spec = &self.params.specimen;
+        let (load_top, load_bottom) = self.filtered_loads();
+        let peak = self.peak.load_n.max(load_top);
         Telemetry {
             step: self.step,
             sim_time_s: self.time,
@@ -804,12 +823,15 @@ impl Simulation {
             top_displacement_mm: travel * 1e3,
             vertical_strain: travel / spec.diameter_m,
             horizontal_deformation_mm: self.horizontal_deformation() * 1e3,
-            load_top_n: self.load_top,
-            load_bottom_n: self.load_bottom,
-            peak_load_n: self.peak.load_n,
-            top_displacement_at_peak_mm: self.peak.top_displacement_m * 1e3,
-            its_kpa: indirect_tensile_strength(self.peak.load_n, spec.thickness_m, spec.diameter_m)
-                / 1e3,
+            load_top_n: load_top,
+            load_bottom_n: load_bottom,
+            peak_load_n: peak,
+            top_displacement_at_peak_mm: if peak > self.peak.load_n {
+                travel * 1e3
+            } else {
+                self.peak.top_displacement_m * 1e3
+            },
+            its_kpa: indirect_tensile_strength(peak, spec.thickness_m, spec.diameter_m) / 1e3,
             broken: self.broken,
             bonds: self.links.len(),
             stop_reason: self.stop,
