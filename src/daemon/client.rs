@@ -249,19 +249,27 @@ pub fn ls(args: LsArgs) -> Result<()> {
         views
     });
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&views)?);
+        say!("{}", serde_json::to_string_pretty(&views)?);
         return Ok(());
     }
     if views.is_empty() {
-        println!("no runs in {}", root.display());
+        say!("no runs in {}", root.display());
         return Ok(());
     }
-    println!(
+    say!(
         "{:<24} {:<10} {:>6} {:<17} {:>9} {:>9} {:>9} {:>9} {:>10}",
-        "NAME", "MIXTURE", "SEED", "STATE", "STEP", "LOAD_N", "PEAK_N", "ITS_KPA", "CHECKPOINT"
+        "NAME",
+        "MIXTURE",
+        "SEED",
+        "STATE",
+        "STEP",
+        "LOAD_N",
+        "PEAK_N",
+        "ITS_KPA",
+        "CHECKPOINT"
     );
     for v in &views {
-        println!(
+        say!(
             "{:<24} {:<10} {:>6} {:<17} {:>9} {:>9.2} {:>9.2} {:>9} {:>10}",
             v.name,
             v.mixture,
@@ -279,40 +287,43 @@ pub fn ls(args: LsArgs) -> Result<()> {
         .filter(|v| v.state == RunState::CrashedResumable)
     {
         if let Some(command) = &v.resume_command {
-            println!("{}: its daemon is gone; resume it with: {command}", v.name);
+            say!("{}: its daemon is gone; resume it with: {command}", v.name);
         }
     }
     Ok(())
 }
 
 fn print_view(v: &RunView) {
-    println!(
+    say!(
         "{} ({} seed {}): {}",
         v.name,
         v.mixture,
         v.seed,
         v.state.as_str()
     );
-    println!("  folder        {}", v.folder.display());
-    println!(
+    say!("  folder        {}", v.folder.display());
+    say!(
         "  step          {} (sim time {:.6} s, {:.0} steps/s)",
-        v.step, v.sim_time_s, v.steps_per_s
+        v.step,
+        v.sim_time_s,
+        v.steps_per_s
     );
-    println!("  travel        {:.4} mm", v.top_displacement_mm);
-    println!(
+    say!("  travel        {:.4} mm", v.top_displacement_mm);
+    say!(
         "  load          {:.2} N (peak {:.2} N)",
-        v.load_n, v.peak_load_n
+        v.load_n,
+        v.peak_load_n
     );
-    println!("  broken bonds  {}", v.broken_bonds);
+    say!("  broken bonds  {}", v.broken_bonds);
     if let Some(its) = v.its_kpa {
-        println!("  ITS           {its:.1} kPa");
+        say!("  ITS           {its:.1} kPa");
     }
     if let Some(reason) = &v.stop_reason {
-        println!("  stop reason   {reason}");
+        say!("  stop reason   {reason}");
     }
-    println!("  checkpoint    {}", age_text(v.last_checkpoint_age_s));
+    say!("  checkpoint    {}", age_text(v.last_checkpoint_age_s));
     if let Some(command) = &v.resume_command {
-        println!("  resume with   {command}");
+        say!("  resume with   {command}");
     }
 }
 
@@ -325,7 +336,7 @@ pub fn status(args: StatusArgs) -> Result<()> {
     }
     let v = runtime.block_on(view(&folder))?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        say!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print_view(&v);
     }
@@ -396,7 +407,7 @@ pub fn command(args: NameArgs, message: ClientMessage) -> Result<()> {
     })?;
     match answer {
         ServerMessage::Done { message } => {
-            println!("{}: {message}", args.name);
+            say!("{}: {message}", args.name);
             Ok(())
         }
         ServerMessage::Error { message } => bail!("{}: {message}", args.name),

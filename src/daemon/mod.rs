@@ -10,6 +10,15 @@
 //! - [`spawn`]: detaching a daemon from the terminal;
 //! - [`client`]: the connection and the client commands.
 
+/// Prints a line on stdout. A reader that went away (`itsdem ls | head`) is not an error worth
+/// a panic: the rest of the output is dropped.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 pub mod checkpoint;
 pub mod client;
 pub mod process;
@@ -154,10 +163,10 @@ pub fn run(args: RunArgs) -> Result<()> {
 }
 
 fn print_started(folder: &RunFolder, pid: u32) {
-    println!("{}: daemon pid {pid}", folder.name);
-    println!("  folder  {}", folder.dir.display());
+    say!("{}: daemon pid {pid}", folder.name);
+    say!("  folder  {}", folder.dir.display());
     let root = folder.dir.parent().unwrap_or(Path::new("."));
-    println!(
+    say!(
         "  status  itsdem status {} --dir {}",
         folder.name,
         root.display()
@@ -220,7 +229,7 @@ fn resume_all(root: &Path, args: &ResumeArgs) -> Result<()> {
         };
         let state = folder.shown_state(&record);
         if state != RunState::CrashedResumable {
-            println!("{}: skipped ({})", folder.name, state.as_str());
+            say!("{}: skipped ({})", folder.name, state.as_str());
             continue;
         }
         match spawn::detach(&folder, &overrides) {
