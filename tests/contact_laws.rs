@@ -12,6 +12,22 @@ use itsdem::model::params::{BondCompression, MixedMode};
 const R: f64 = 0.75e-3;
 const DT: f64 = 1e-7;
 
+/// The kinematics of a pair of discs of radius `R`.
+fn two_discs<'a>(
+    positions: &'a [DVec2],
+    velocities: &'a [DVec2],
+    spins: &'a [f64],
+    dt: f64,
+) -> Kinematics<'a> {
+    Kinematics {
+        positions,
+        velocities,
+        spins,
+        radius: R,
+        dt,
+    }
+}
+
 fn hertz_contact_law(friction: f64) -> ContactLaw {
     ContactLaw {
         hertz: HertzLaw::new(30e9, 0.25, 30e9, 0.25, R, R),
@@ -32,13 +48,7 @@ fn two_aggregate_discs_pressed_together_obey_hertz() {
         let positions = [DVec2::ZERO, DVec2::new(2.0 * R - overlap, 0.0)];
         let velocities = [DVec2::ZERO; 2];
         let spins = [0.0; 2];
-        let kin = Kinematics {
-            positions: &positions,
-            velocities: &velocities,
-            spins: &spins,
-            radius: R,
-            dt: DT,
-        };
+        let kin = two_discs(&positions, &velocities, &spins, DT);
         let mut contact = Contact::new(0, 1, 0);
         let mut ledger = StepDissipation::default();
         let f = contact.advance(&law, &kin, &mut ledger);
@@ -58,13 +68,7 @@ fn tangential_contact_is_a_spring_up_to_coulomb_friction() {
     let slip_rate = 2.0; // disc 1 slides along +y
     let velocities = [DVec2::ZERO, DVec2::new(0.0, slip_rate)];
     let spins = [0.0; 2];
-    let kin = Kinematics {
-        positions: &positions,
-        velocities: &velocities,
-        spins: &spins,
-        radius: R,
-        dt: DT,
-    };
+    let kin = two_discs(&positions, &velocities, &spins, DT);
     let mut contact = Contact::new(0, 1, 0);
     let mut ledger = StepDissipation::default();
     let normal = law.hertz.force(overlap);
@@ -123,13 +127,7 @@ fn rigid_motion_forces(v: DVec2, w: f64) -> f64 {
             let rotated = DVec2::from_angle(w * dt).rotate(*x);
             *x = rotated + v * dt;
         }
-        let kin = Kinematics {
-            positions: &positions,
-            velocities: &velocities,
-            spins: &spins,
-            radius: R,
-            dt,
-        };
+        let kin = two_discs(&positions, &velocities, &spins, dt);
         let f = link.advance(&law, &kin, &mut ledger);
         let g = contact.advance(&contact_law, &kin, &mut ledger);
         largest = largest
@@ -155,13 +153,7 @@ fn a_stretched_link_pulls_its_discs_together_with_bond_plus_burgers_force() {
     let positions = [DVec2::ZERO, DVec2::new(2.0 * R + opening, 0.0)];
     let velocities = [DVec2::ZERO; 2];
     let spins = [0.0; 2];
-    let kin = Kinematics {
-        positions: &positions,
-        velocities: &velocities,
-        spins: &spins,
-        radius: R,
-        dt: DT,
-    };
+    let kin = two_discs(&positions, &velocities, &spins, DT);
     let mut link = Link::new(0, 1, LinkKind::MasticMastic);
     let mut ledger = StepDissipation::default();
     let f = link.advance(&law, &kin, &mut ledger);
