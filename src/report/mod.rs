@@ -42,7 +42,7 @@ pub struct ReportArgs {
 }
 
 pub fn report(args: ReportArgs) -> Result<()> {
-    let root = run_folder::runs_root(args.dir.as_deref());
+    let root = crate::daemon::runfolder::root(args.dir.as_deref());
     let dir = run_folder::resolve(&args.run_or_folder, &root)?;
     let run = RunData::load(&dir)?;
     let out = args.out.unwrap_or_else(|| dir.join("report"));

@@ -8,16 +8,6 @@ use crate::model::measure::{HistoryRow, Summary};
 use crate::model::view::{Frame, Geometry};
 use crate::output;
 
-/// The folder that holds named runs: `--dir`, else `$ITSDEM_HOME`, else ./checkpoints.
-pub fn runs_root(dir: Option<&Path>) -> PathBuf {
-    match dir {
-        Some(d) => d.to_path_buf(),
-        None => std::env::var_os("ITSDEM_HOME")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| PathBuf::from("checkpoints")),
-    }
-}
-
 /// `run_or_folder` itself when it is a folder, else the run of that name under `root`.
 pub fn resolve(run_or_folder: &Path, root: &Path) -> Result<PathBuf> {
     if run_or_folder.is_dir() {
