@@ -1,6 +1,7 @@
 //! The run state and its step: one serde struct that holds everything a test needs to go on
 //! (discs, bodies, bonds with their damage and Burgers history, contacts, strips, time, peak,
-//! history and random state), so that it can be stepped, snapshot and restored bit for bit.
+//! history and the seed; nothing is drawn at random after generation), so that it can be
+//! stepped, snapshot and restored bit for bit.
 //!
 //! Parallel loops only ever map: each pair computes its own force into its own slot, each
 //! body then sums the forces of its discs' pairs in a fixed order, and every sum of energies
@@ -8,7 +9,6 @@
 //! number of threads.
 
 use glam::DVec2;
-use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -68,7 +68,6 @@ pub struct Simulation {
     pub dt: f64,
     pub radius: f64,
     pub laws: Laws,
-    rng: ChaCha8Rng,
 
     materials: Vec<Material>,
     particle_of: Vec<Option<u32>>,
@@ -98,7 +97,6 @@ pub struct Simulation {
     contacts: Vec<Contact>,
     contact_adjacency: Adjacency,
     built_at: Vec<DVec2>,
-    neighbour_builds: u64,
 
     step: u64,
     time: f64,
@@ -142,7 +140,6 @@ impl Simulation {
 
     /// Sets up the test on a given specimen (tests build special ones).
     pub fn from_specimen(params: &ModelParams, seed: u64, specimen: Specimen) -> Self {
-        use rand::SeedableRng;
         let spec = &params.specimen;
         let d = spec.disc_diameter_m;
         let r = specimen.disc_radius;
@@ -277,7 +274,6 @@ impl Simulation {
             dt,
             radius: r,
             laws,
-            rng: ChaCha8Rng::seed_from_u64(seed),
             velocities: vec![DVec2::ZERO; n],
             spins: vec![0.0; n],
             positions: specimen.positions.clone(),
@@ -304,7 +300,6 @@ impl Simulation {
             contacts: Vec::new(),
             contact_adjacency: Adjacency::default(),
             built_at: Vec::new(),
-            neighbour_builds: 0,
             step: 0,
             time: 0.0,
             drive: StripDrive::new(params.loading.rate_m_per_s, params.loading.start_ramp_m),
@@ -371,10 +366,6 @@ impl Simulation {
         &self.peak
     }
 
-    pub fn ledger(&self) -> &EnergyLedger {
-        &self.ledger
-    }
-
     pub fn broken(&self) -> &BrokenCounts {
         &self.broken
     }
@@ -401,10 +392,6 @@ impl Simulation {
 
     pub fn materials(&self) -> &[Material] {
         &self.materials
-    }
-
-    pub fn neighbour_builds(&self) -> u64 {
-        self.neighbour_builds
     }
 
     /// Number of discs, strips included.
@@ -547,7 +534,6 @@ impl Simulation {
             Adjacency::build(self.positions.len(), contacts.iter().map(|c| (c.i, c.j)));
         self.contacts = contacts;
         self.built_at = self.positions.clone();
-        self.neighbour_builds += 1;
     }
 
     /// Pair forces at the present positions, then each body's resultant and acceleration,
@@ -931,11 +917,6 @@ impl Simulation {
             energy: self.energy_report(),
             quasi_static: QuasiStaticChecks::from_history(&self.history, &self.peak),
         }
-    }
-
-    /// The random state, kept so that a restored run is complete.
-    pub fn rng(&self) -> &ChaCha8Rng {
-        &self.rng
     }
 }
 

@@ -91,9 +91,6 @@ fn particle_sizes(params: &ModelParams, aggregate_area: f64, rng: &mut ChaCha8Rn
     }
     let mut bounds: Vec<f64> = spec.sieves_m.iter().copied().filter(|&s| s > cut).collect();
     bounds.push(cut);
-    if spec.passing[0] >= 1.0 && bounds.len() > 1 && spec.sieves_m[0] > cut {
-        // The largest sieve passes everything: no particle is larger than it.
-    }
     for w in bounds.windows(2) {
         let (hi, lo) = (w[0], w[1]);
         let share = (passing_at(spec, hi) - passing_at(spec, lo)) / coarse;
