@@ -122,6 +122,61 @@ pub struct Simulation {
     link_forces: Vec<PairForce>,
     #[serde(skip)]
     contact_forces: Vec<PairForce>,
+    /// Boundaries of the body ranges the force gather hands out (see [`body_chunks`]).
+    #[serde(skip)]
+    body_chunks: Vec<u32>,
+}
+
+/// A run of pairs with their force slots: one work item of the pair-force pass.
+enum PairChunk<'a> {
+    Links(&'a mut [Link], &'a mut [PairForce]),
+    Contacts(&'a mut [Contact], &'a mut [PairForce]),
+}
+
+impl PairChunk<'_> {
+    /// Advances every pair of the run; returns what they dissipated.
+    fn advance(self, laws: &Laws, kin: &Kinematics) -> StepDissipation {
+        let mut ledger = StepDissipation::default();
+        match self {
+            PairChunk::Links(links, forces) => {
+                for (link, force) in links.iter_mut().zip(forces) {
+                    *force = link.advance(&laws.link[link.kind as usize], kin, &mut ledger);
+                }
+            }
+            PairChunk::Contacts(contacts, forces) => {
+                for (c, force) in contacts.iter_mut().zip(forces) {
+                    *force = c.advance(&laws.contact[c.law as usize], kin, &mut ledger);
+                }
+            }
+        }
+        ledger
+    }
+}
+
+/// Boundaries `0 = b₀ < b₁ < … = bodies` of body ranges holding about [`CHUNK`] discs each.
+/// An aggregate clump counts all its discs, so a range of clumps is as much work as a range
+/// of single mastic discs. The ranges depend on the specimen only, never on the threads.
+fn body_chunks(member_start: &[u32]) -> Vec<u32> {
+    let bodies = member_start.len() - 1;
+    let mut bounds = vec![0u32];
+    for b in 1..bodies {
+        if member_start[b] - member_start[*bounds.last().unwrap() as usize] >= CHUNK as u32 {
+            bounds.push(b as u32);
+        }
+    }
+    bounds.push(bodies as u32);
+    bounds
+}
+
+/// `items` cut at `bounds` (as made by [`body_chunks`]) into disjoint mutable ranges.
+fn split_at_bounds<'a, T>(mut items: &'a mut [T], bounds: &[u32]) -> Vec<&'a mut [T]> {
+    let mut parts = Vec::with_capacity(bounds.len());
+    for w in bounds.windows(2) {
+        let (head, tail) = std::mem::take(&mut items).split_at_mut((w[1] - w[0]) as usize);
+        parts.push(head);
+        items = tail;
+    }
+    parts
 }
 
 /// Why a simulation could not be built.
@@ -161,19 +216,30 @@ impl Simulation {
             })
             .collect();
 
-        // Bodies: one per aggregate particle, one per mastic disc, one per strip.
-        let mut body_members: Vec<Vec<u32>> = vec![Vec::new(); specimen.particles as usize];
-        let mut disc_body = vec![0u32; n];
+        // Bodies: one per aggregate particle, one per mastic disc, one per strip, numbered in
+        // the order of their first disc, so that a range of bodies covers a region of the
+        // specimen, as a range of links does.
         let is_strip = |i: usize| specimen.materials[i] == Material::Steel;
+        let mut particle_members: Vec<Vec<u32>> = vec![Vec::new(); specimen.particles as usize];
+        for i in 0..n {
+            if let (false, Some(p)) = (is_strip(i), specimen.particle_of[i]) {
+                particle_members[p as usize].push(i as u32);
+            }
+        }
+        let mut body_members: Vec<Vec<u32>> = Vec::new();
         for i in 0..n {
             if is_strip(i) {
                 continue;
             }
             match specimen.particle_of[i] {
-                Some(p) => body_members[p as usize].push(i as u32),
+                Some(p) if particle_members[p as usize].first() == Some(&(i as u32)) => {
+                    body_members.push(std::mem::take(&mut particle_members[p as usize]))
+                }
+                Some(_) => {}
                 None => body_members.push(vec![i as u32]),
             }
         }
+        let mut disc_body = vec![0u32; n];
         let top_body = body_members.len() as u32;
         body_members.push(specimen.top_strip.clone());
         let bottom_body = body_members.len() as u32;
@@ -196,7 +262,12 @@ impl Simulation {
             };
             let mut inertia = 0.0;
             for &i in list {
-                let offset = specimen.positions[i as usize] - centre;
+                // A lone disc sits at its body's centre (m x / m may round off x by an ulp).
+                let offset = if list.len() == 1 {
+                    DVec2::ZERO
+                } else {
+                    specimen.positions[i as usize] - centre
+                };
                 disc_offset[i as usize] = offset;
                 disc_body[i as usize] = b as u32;
                 let m = disc_mass[i as usize];
@@ -323,6 +394,7 @@ impl Simulation {
             pending_frames: Vec::new(),
             link_forces: Vec::new(),
             contact_forces: Vec::new(),
+            body_chunks: Vec::new(),
         };
         sim.update_discs();
         sim.rebuild_contacts();
@@ -459,7 +531,6 @@ impl Simulation {
     /// has moved more than half the skin since the contact list was built.
     fn update_discs(&mut self) -> bool {
         let bodies = &self.bodies;
-        let props = &self.body_props;
         let disc_body = &self.disc_body;
         let offsets = &self.disc_offset;
         let built_at = &self.built_at;
@@ -472,16 +543,12 @@ impl Simulation {
             .enumerate()
             .with_min_len(512)
             .map(|(i, ((x, v), w))| {
-                let b = disc_body[i] as usize;
-                let body = &bodies[b];
-                if props[b].is_clump || props[b].is_kinematic() {
-                    let arm = body.rotation.rotate(offsets[i]);
-                    *x = body.position + arm;
-                    *v = body.velocity + body.spin * arm.perp();
-                } else {
-                    *x = body.position;
-                    *v = body.velocity;
-                }
+                // A disc that is a body of its own has a zero offset: the same arithmetic
+                // serves it, without a branch on the body kind.
+                let body = &bodies[disc_body[i] as usize];
+                let arm = body.rotation.rotate(offsets[i]);
+                *x = body.position + arm;
+                *v = body.velocity + body.spin * arm.perp();
                 *w = body.spin;
                 built_at
                     .get(i)
@@ -550,36 +617,24 @@ impl Simulation {
             radius: self.radius,
             dt: self.dt,
         };
-        let link_laws = &self.laws.link;
-        let mut step = StepDissipation::default();
-        let parts: Vec<StepDissipation> = self
+        let laws = &self.laws;
+        let work: Vec<PairChunk> = self
             .links
-            .par_chunks_mut(CHUNK)
-            .zip(self.link_forces.par_chunks_mut(CHUNK))
-            .map(|(links, forces)| {
-                let mut ledger = StepDissipation::default();
-                for (link, force) in links.iter_mut().zip(forces) {
-                    *force = link.advance(&link_laws[link.kind as usize], &kin, &mut ledger);
-                }
-                ledger
-            })
+            .chunks_mut(CHUNK)
+            .zip(self.link_forces.chunks_mut(CHUNK))
+            .map(|(pairs, forces)| PairChunk::Links(pairs, forces))
+            .chain(
+                self.contacts
+                    .chunks_mut(CHUNK)
+                    .zip(self.contact_forces.chunks_mut(CHUNK))
+                    .map(|(pairs, forces)| PairChunk::Contacts(pairs, forces)),
+            )
             .collect();
-        for p in &parts {
-            step.add(p);
-        }
-        let contact_laws = &self.laws.contact;
-        let parts: Vec<StepDissipation> = self
-            .contacts
-            .par_chunks_mut(CHUNK)
-            .zip(self.contact_forces.par_chunks_mut(CHUNK))
-            .map(|(contacts, forces)| {
-                let mut ledger = StepDissipation::default();
-                for (c, force) in contacts.iter_mut().zip(forces) {
-                    *force = c.advance(&contact_laws[c.law as usize], &kin, &mut ledger);
-                }
-                ledger
-            })
+        let parts: Vec<StepDissipation> = work
+            .into_par_iter()
+            .map(|chunk| chunk.advance(laws, &kin))
             .collect();
+        let mut step = StepDissipation::default();
         for p in &parts {
             step.add(p);
         }
@@ -595,18 +650,21 @@ impl Simulation {
         let member_start = &self.member_start;
         let members = &self.members;
         let props = &self.body_props;
-        let damping_parts: Vec<f64> = self
-            .bodies
-            .par_chunks_mut(CHUNK)
-            .zip(self.body_force.par_chunks_mut(CHUNK))
-            .zip(self.body_torque.par_chunks_mut(CHUNK))
-            .enumerate()
-            .map(|(chunk, ((bodies, forces), torques))| {
+        if self.body_chunks.last() != Some(&(self.bodies.len() as u32)) {
+            self.body_chunks = body_chunks(&self.member_start);
+        }
+        let bounds = &self.body_chunks;
+        let damping_parts: Vec<f64> = split_at_bounds(&mut self.bodies, bounds)
+            .into_par_iter()
+            .zip(split_at_bounds(&mut self.body_force, bounds))
+            .zip(split_at_bounds(&mut self.body_torque, bounds))
+            .zip(&bounds[..bounds.len() - 1])
+            .map(|(((bodies, forces), torques), &first)| {
                 let mut damping = 0.0;
                 for (k, ((body, force_out), torque_out)) in
                     bodies.iter_mut().zip(forces).zip(torques).enumerate()
                 {
-                    let b = chunk * CHUNK + k;
+                    let b = first as usize + k;
                     let mut force = DVec2::ZERO;
                     let mut torque = 0.0;
                     let list = &members[member_start[b] as usize..member_start[b + 1] as usize];
@@ -618,11 +676,9 @@ impl Simulation {
                         ] {
                             for &e in adjacency.of(disc as usize) {
                                 let pf = &pair_forces[(e >> 1) as usize];
-                                if e & 1 == 0 {
-                                    f += pf.force;
-                                } else {
-                                    f -= pf.force;
-                                }
+                                // ±1 without a branch: the pair's second disc feels −F.
+                                let sign = 1.0 - 2.0 * (e & 1) as f64;
+                                f += sign * pf.force;
                                 torque += pf.torque;
                             }
                         }

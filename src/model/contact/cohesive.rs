@@ -160,14 +160,14 @@ impl CohesiveLaw {
             0.5 * ((state.damage_n - old_n) * self.k_n * tension * tension
                 + (state.damage_s - old_s) * self.k_s * ds * ds)
         };
-        let normal = if dn >= 0.0 {
-            (1.0 - state.damage_n) * self.k_n * dn
+        // Tension and compression alternate from bond to bond: a select, not a branch.
+        let softened = dn >= 0.0 || self.compression == BondCompression::Damaged;
+        let normal_stiffness = if softened {
+            (1.0 - state.damage_n) * self.k_n
         } else {
-            match self.compression {
-                BondCompression::Full => self.k_n * dn,
-                BondCompression::Damaged => (1.0 - state.damage_n) * self.k_n * dn,
-            }
+            self.k_n
         };
+        let normal = normal_stiffness * dn;
         BondForces {
             normal,
             shear: (1.0 - state.damage_s) * self.k_s * ds,
