@@ -80,9 +80,9 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         bytes_per_disc: after.saturating_sub(before) as f64 / discs as f64,
     };
     if args.json {
-        println!("{}", serde_json::to_string(&report)?);
+        say!("{}", serde_json::to_string(&report)?);
     } else {
-        println!(
+        say!(
             "{}: {} discs, {} bonds, {} threads: {:.0} steps/s, {:.3e} disc-steps/s, {:.1} ns/disc-step, {:.0} B/disc",
             report.config,
             report.discs,

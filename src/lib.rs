@@ -2,6 +2,25 @@
 //! asphalt mixtures, with the layers that run it for real: configs, outputs, a daemon with
 //! checkpoints, a terminal UI and reports.
 
+/// Prints a line on stdout. A reader that went away (`itsdem ls | head`) is not an error worth
+/// a panic, as it would be with `println!`: the rest of the output is dropped.
+#[macro_export]
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// [`say!`] for stderr (progress, notes, errors): a closed stderr drops the line.
+#[macro_export]
+macro_rules! note {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+
 pub mod bench;
 pub mod config;
 pub mod daemon;

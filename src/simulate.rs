@@ -1,6 +1,6 @@
 //! `itsdem simulate`: one test in the foreground, from the specimen to the stop rule.
 
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write as _};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -107,7 +107,7 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
     let mut sim = build(&config, seed)?;
     sim.set_max_steps(args.max_steps);
     let s = &sim.stats;
-    eprintln!(
+    note!(
         "{} seed {}: {} discs ({} aggregate in {} particles, {} mastic, {} steel), {} bonds, dt {:.3e} s",
         config.mixture,
         seed,
@@ -126,19 +126,19 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
     let mut last_line = 0.0;
     let wall = run_to_end(&mut sim, &out, |sim, wall| {
         if tty {
-            eprint!("\r{}", progress_line(sim, wall));
+            let _ = write!(std::io::stderr(), "\r{}", progress_line(sim, wall));
         } else if wall - last_line > 10.0 {
-            eprintln!("{}", progress_line(sim, wall));
+            note!("{}", progress_line(sim, wall));
             last_line = wall;
         }
     })?;
     if tty {
-        eprintln!();
+        note!();
     }
     output::write_geometry(&out, &sim.geometry())?;
     output::write_frame(&out, &sim.frame())?;
     let summary = write_results(&sim, &out, &config, wall)?;
-    eprintln!(
+    note!(
         "{}: ITS {:.1} kPa (peak {:.2} N at {:.3} mm), {} steps in {:.1} s, stop: {}; results in {}",
         summary.mixture,
         summary.its_kpa,
@@ -150,7 +150,7 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
         out.display()
     );
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
+        say!("{}", serde_json::to_string_pretty(&summary)?);
     }
     Ok(())
 }

@@ -243,7 +243,7 @@ pub fn ls(args: LsArgs) -> Result<()> {
         for run in &runs {
             match view(run).await {
                 Ok(v) => views.push(v),
-                Err(e) => eprintln!("{}: {e:#}", run.name),
+                Err(e) => note!("{}: {e:#}", run.name),
             }
         }
         views

@@ -10,15 +10,6 @@
 //! - [`spawn`]: detaching a daemon from the terminal;
 //! - [`client`]: the connection and the client commands.
 
-/// Prints a line on stdout. A reader that went away (`itsdem ls | head`) is not an error worth
-/// a panic: the rest of the output is dropped.
-macro_rules! say {
-    ($($arg:tt)*) => {{
-        use std::io::Write as _;
-        let _ = writeln!(std::io::stdout(), $($arg)*);
-    }};
-}
-
 pub mod checkpoint;
 pub mod client;
 pub mod process;
@@ -222,7 +213,7 @@ fn resume_all(root: &Path, args: &ResumeArgs) -> Result<()> {
         let record = match folder.read_record() {
             Ok(record) => record,
             Err(e) => {
-                eprintln!("{}: skipped: {e:#}", folder.name);
+                note!("{}: skipped: {e:#}", folder.name);
                 failed += 1;
                 continue;
             }
@@ -235,7 +226,7 @@ fn resume_all(root: &Path, args: &ResumeArgs) -> Result<()> {
         match spawn::detach(&folder, &overrides) {
             Ok(pid) => print_started(&folder, pid),
             Err(e) => {
-                eprintln!("{}: cannot resume: {e:#}", folder.name);
+                note!("{}: cannot resume: {e:#}", folder.name);
                 failed += 1;
             }
         }

@@ -124,7 +124,7 @@ pub fn calibrate_config(
         };
         trials.push(trial);
         let error_pct = 100.0 * (mean_its_kpa - target) / target;
-        eprintln!(
+        note!(
             "trial {}: bond_area_factor {factor} -> mean ITS {mean_its_kpa:.2} kPa ({error_pct:+.2} % from {target} kPa)",
             trials.len()
         );
@@ -145,7 +145,7 @@ pub fn calibrate_config(
             }
         };
         if let Some(why) = stop {
-            eprintln!("stopping: {why}");
+            note!("stopping: {why}");
         }
         let best = *trials
             .iter()
@@ -219,7 +219,7 @@ pub fn calibrate(args: CalibrateArgs) -> Result<()> {
     }
     output::write_atomic(&out.join("calibration.csv"), csv.as_bytes())?;
     let best = result.best;
-    eprintln!(
+    note!(
         "{}: bond_area_factor {} gives a mean ITS of {:.2} kPa over {} seed(s) (target {} kPa); trials in {}",
         config.mixture,
         best.factor,
@@ -228,11 +228,11 @@ pub fn calibrate(args: CalibrateArgs) -> Result<()> {
         args.target_its_kpa,
         out.display()
     );
-    eprintln!(
+    note!(
         "paste into the [model] table of {} (and of every other config, unchanged):",
         args.config.display()
     );
-    println!("bond_area_factor = {}", best.factor);
+    say!("bond_area_factor = {}", best.factor);
     if !result.converged {
         bail!(
             "not within {} % of the target after {} trial(s): the line above is the closest trial",

@@ -120,7 +120,7 @@ pub fn run_specimens(specimens: &[Specimen], parallelism: Parallelism) -> Result
     overall.set_position((specimens.len() - todo.len()) as u64);
     let reused = specimens.len() - todo.len();
     if reused > 0 {
-        multi.suspend(|| eprintln!("{reused} specimen(s) already finished: not run again"));
+        multi.suspend(|| note!("{reused} specimen(s) already finished: not run again"));
     }
     let workers = parallelism.jobs.min(todo.len());
     let queue = Mutex::new(todo);
@@ -169,7 +169,7 @@ pub fn run_specimens(specimens: &[Specimen], parallelism: Parallelism) -> Result
                             ),
                             Err(e) => format!("{name}: FAILED: {e}"),
                         };
-                        multi.suspend(|| eprintln!("{message}"));
+                        multi.suspend(|| note!("{message}"));
                         overall.inc(1);
                         lock(&finished).push((k, outcome));
                     }
@@ -380,7 +380,7 @@ pub fn campaign(args: CampaignArgs) -> Result<()> {
         .collect();
     let command_line = words.join(" ");
     let outcome = run_campaign(&args, &command_line)?;
-    eprintln!(
+    note!(
         "{} specimens finished ({} run now), {} failed; tables in {} and {}",
         outcome.rows.len(),
         outcome.ran.len() - outcome.failed.len(),

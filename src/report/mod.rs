@@ -47,7 +47,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
     let run = RunData::load(&dir)?;
     let out = args.out.unwrap_or_else(|| dir.join("report"));
     let written = write_report(&run, &out)?;
-    eprintln!(
+    note!(
         "{} seed {}: ITS {:.1} kPa; wrote {} files to {}",
         run.summary.mixture,
         run.summary.seed,
@@ -56,7 +56,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
         out.display()
     );
     if run.frames.is_none() {
-        eprintln!("note: {}", no_frames_note(&dir));
+        note!("note: {}", no_frames_note(&dir));
     }
     Ok(())
 }

@@ -54,9 +54,10 @@ pub fn attach(args: AttachArgs) -> Result<()> {
     run_screen(&mut session, app, Some(move || socket_folder.socket_path()))?;
     drop(session);
     if folder.is_live() {
-        println!(
+        say!(
             "detached from {}; it goes on (itsdem attach {} to come back)",
-            folder.name, folder.name
+            folder.name,
+            folder.name
         );
     }
     Ok(())
