@@ -95,7 +95,6 @@ pub struct Simulation {
     links: Vec<Link>,
     link_adjacency: Adjacency,
     contacts: Vec<Contact>,
-    contact_adjacency: Adjacency,
     built_at: Vec<DVec2>,
 
     step: u64,
@@ -118,10 +117,13 @@ pub struct Simulation {
     stop: Option<StopReason>,
     pending_frames: Vec<Frame>,
 
+    /// The last forces of the links, then of the contacts, one slot per pair.
     #[serde(skip)]
-    link_forces: Vec<PairForce>,
+    pair_forces: Vec<PairForce>,
+    /// Each disc's slots in `pair_forces`, its links first (see [`Adjacency`]); derived from
+    /// the links and contacts, rebuilt with the contact list.
     #[serde(skip)]
-    contact_forces: Vec<PairForce>,
+    pair_adjacency: Adjacency,
     /// Boundaries of the body ranges the force gather hands out (see [`body_chunks`]).
     #[serde(skip)]
     body_chunks: Vec<u32>,
@@ -369,7 +371,6 @@ impl Simulation {
             links,
             link_adjacency,
             contacts: Vec::new(),
-            contact_adjacency: Adjacency::default(),
             built_at: Vec::new(),
             step: 0,
             time: 0.0,
@@ -392,8 +393,8 @@ impl Simulation {
             max_steps: None,
             stop: None,
             pending_frames: Vec::new(),
-            link_forces: Vec::new(),
-            contact_forces: Vec::new(),
+            pair_forces: Vec::new(),
+            pair_adjacency: Adjacency::default(),
             body_chunks: Vec::new(),
         };
         sim.update_discs();
@@ -597,19 +598,28 @@ impl Simulation {
                 c
             })
             .collect();
-        self.contact_adjacency =
-            Adjacency::build(self.positions.len(), contacts.iter().map(|c| (c.i, c.j)));
         self.contacts = contacts;
+        self.pair_adjacency = self.build_pair_adjacency();
         self.built_at = self.positions.clone();
+    }
+
+    /// Per disc, the slots of its links, then those of its contacts, each in list order.
+    fn build_pair_adjacency(&self) -> Adjacency {
+        let links = self.links.iter().map(|l| (l.i, l.j));
+        let contacts = self.contacts.iter().map(|c| (c.i, c.j));
+        Adjacency::build(self.positions.len(), links.chain(contacts))
     }
 
     /// Pair forces at the present positions, then each body's resultant and acceleration,
     /// and, with `kick`, the second half kick of the step.
     fn evaluate_forces(&mut self, kick: bool) {
-        self.link_forces
-            .resize(self.links.len(), PairForce::default());
-        self.contact_forces
-            .resize(self.contacts.len(), PairForce::default());
+        let pairs = self.links.len() + self.contacts.len();
+        self.pair_forces.resize(pairs, PairForce::default());
+        if self.pair_adjacency.entries.len() != 2 * pairs {
+            // Restored from a snapshot, which leaves derived data out.
+            self.pair_adjacency = self.build_pair_adjacency();
+        }
+        let (link_forces, contact_forces) = self.pair_forces.split_at_mut(self.links.len());
         let kin = Kinematics {
             positions: &self.positions,
             velocities: &self.velocities,
@@ -621,12 +631,12 @@ impl Simulation {
         let work: Vec<PairChunk> = self
             .links
             .chunks_mut(CHUNK)
-            .zip(self.link_forces.chunks_mut(CHUNK))
+            .zip(link_forces.chunks_mut(CHUNK))
             .map(|(pairs, forces)| PairChunk::Links(pairs, forces))
             .chain(
                 self.contacts
                     .chunks_mut(CHUNK)
-                    .zip(self.contact_forces.chunks_mut(CHUNK))
+                    .zip(contact_forces.chunks_mut(CHUNK))
                     .map(|(pairs, forces)| PairChunk::Contacts(pairs, forces)),
             )
             .collect();
@@ -642,10 +652,8 @@ impl Simulation {
         // Resultants per body, summing each disc's pairs in adjacency order.
         let alpha = self.params.numerics.local_damping;
         let dt = self.dt;
-        let link_forces = &self.link_forces;
-        let contact_forces = &self.contact_forces;
-        let link_adjacency = &self.link_adjacency;
-        let contact_adjacency = &self.contact_adjacency;
+        let pair_forces = &self.pair_forces;
+        let pair_adjacency = &self.pair_adjacency;
         let positions = &self.positions;
         let member_start = &self.member_start;
         let members = &self.members;
@@ -670,17 +678,12 @@ impl Simulation {
                     let list = &members[member_start[b] as usize..member_start[b + 1] as usize];
                     for &disc in list {
                         let mut f = DVec2::ZERO;
-                        for (adjacency, pair_forces) in [
-                            (link_adjacency, link_forces),
-                            (contact_adjacency, contact_forces),
-                        ] {
-                            for &e in adjacency.of(disc as usize) {
-                                let pf = &pair_forces[(e >> 1) as usize];
-                                // ±1 without a branch: the pair's second disc feels −F.
-                                let sign = 1.0 - 2.0 * (e & 1) as f64;
-                                f += sign * pf.force;
-                                torque += pf.torque;
-                            }
+                        for &e in pair_adjacency.of(disc as usize) {
+                            let pf = &pair_forces[(e >> 1) as usize];
+                            // ±1 without a branch: the pair's second disc feels −F.
+                            let sign = 1.0 - 2.0 * (e & 1) as f64;
+                            f += sign * pf.force;
+                            torque += pf.torque;
                         }
                         if props[b].is_clump {
                             torque += (positions[disc as usize] - body.position).perp_dot(f);
@@ -821,19 +824,18 @@ impl Simulation {
 
     /// The forces of the last evaluation: every linked or touching pair as (x_i, x_j, force on j).
     pub fn pair_forces(&self) -> impl Iterator<Item = (DVec2, DVec2, DVec2)> + '_ {
-        let link_pairs = self
-            .links
-            .iter()
-            .zip(&self.link_forces)
-            .map(|(l, f)| (l.i, l.j, f.force));
-        let contact_pairs = self
-            .contacts
-            .iter()
-            .zip(&self.contact_forces)
-            .map(|(c, f)| (c.i, c.j, f.force));
+        let link_pairs = self.links.iter().map(|l| (l.i, l.j));
+        let contact_pairs = self.contacts.iter().map(|c| (c.i, c.j));
         link_pairs
             .chain(contact_pairs)
-            .map(move |(i, j, f)| (self.positions[i as usize], self.positions[j as usize], -f))
+            .zip(&self.pair_forces)
+            .map(move |((i, j), f)| {
+                (
+                    self.positions[i as usize],
+                    self.positions[j as usize],
+                    -f.force,
+                )
+            })
     }
 
     /// Loads averaged over the steps since the last history row (the last row's loads right
@@ -920,7 +922,7 @@ impl Simulation {
             bond_status: self.links.iter().map(|l| l.status).collect(),
             bond_force_n: (0..self.links.len())
                 .map(|k| {
-                    self.link_forces
+                    self.pair_forces
                         .get(k)
                         .map_or(0.0, |f| f.force.length() as f32)
                 })
