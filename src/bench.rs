@@ -26,6 +26,10 @@ pub struct BenchArgs {
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Also run the same number of steps on one thread, in batches alternating with the
+    /// threaded ones so that both meet the same machine load, and report the speed-up.
+    #[arg(long)]
+    pub speedup: bool,
 }
 
 #[derive(Debug, Serialize)]
@@ -40,7 +44,13 @@ pub struct BenchReport {
     pub disc_steps_per_s: f64,
     pub ns_per_disc_step: f64,
     pub bytes_per_disc: f64,
+    /// One-thread time over threaded time for the same steps (with --speedup).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub speedup_vs_one_thread: Option<f64>,
 }
+
+/// Batches each pool runs in turn under --speedup.
+const SPEEDUP_BATCHES: u64 = 8;
 
 /// Peak resident memory of this process (bytes), from /proc/self/status.
 fn peak_rss_bytes() -> Option<u64> {
@@ -62,9 +72,27 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     // Warm-up: load the specimen so that every contact law is active.
     let warm_up = (args.steps / 4).max(200);
     sim.advance(warm_up);
-    let start = Instant::now();
-    let done = sim.advance(args.steps);
-    let seconds = start.elapsed().as_secs_f64();
+    let (done, seconds, one_thread_seconds) = if args.speedup {
+        let single = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .context("cannot start a one-thread pool")?;
+        let batch = args.steps.div_ceil(SPEEDUP_BATCHES);
+        let (mut done, mut threaded, mut one) = (0, 0.0, 0.0);
+        for _ in 0..SPEEDUP_BATCHES {
+            let start = Instant::now();
+            done += sim.advance(batch);
+            threaded += start.elapsed().as_secs_f64();
+            let start = Instant::now();
+            single.install(|| sim.advance(batch));
+            one += start.elapsed().as_secs_f64();
+        }
+        (done, threaded, Some(one))
+    } else {
+        let start = Instant::now();
+        let done = sim.advance(args.steps);
+        (done, start.elapsed().as_secs_f64(), None)
+    };
     let after = peak_rss_bytes().unwrap_or(0);
     let discs = sim.disc_count();
     let report = BenchReport {
@@ -78,6 +106,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         disc_steps_per_s: (discs as u64 * done) as f64 / seconds,
         ns_per_disc_step: seconds * 1e9 / (discs as u64 * done) as f64,
         bytes_per_disc: after.saturating_sub(before) as f64 / discs as f64,
+        speedup_vs_one_thread: one_thread_seconds.map(|one| one / seconds),
     };
     if args.json {
         say!("{}", serde_json::to_string(&report)?);
@@ -93,6 +122,9 @@ pub fn bench(args: BenchArgs) -> Result<()> {
             report.ns_per_disc_step,
             report.bytes_per_disc
         );
+        if let Some(speedup) = report.speedup_vs_one_thread {
+            say!("speed-up over one thread (alternating batches): {speedup:.2}x");
+        }
     }
     Ok(())
 }
