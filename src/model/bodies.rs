@@ -5,12 +5,17 @@
 //! time step; each loading strip is a kinematic body moving at a prescribed velocity.
 //!
 //! One step: `v ← v + ½ a Δt`, `x ← x + v Δt` (the same for spin and angle), forces at the new
-//! positions, then `v ← v + ½ a Δt` with the new accelerations.
+//! positions, then `v ← v + ½ a Δt` with the new accelerations. The force gather ends each
+//! step with that second half kick and at once takes the next step's first half kick and
+//! drift, which saves a pass over the bodies per step. Between steps a body therefore holds
+//! its position and angle at the start of the next step, and its velocity, spin and
+//! accelerations at the end of the last one; [`BodyState::half_kicked`] gives the half-step
+//! velocity and spin that the next step's forces see.
 
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
 
-/// The moving state of one body.
+/// The moving state of one body (see the module notes for the time each field refers to).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct BodyState {
     pub position: DVec2,
@@ -24,23 +29,25 @@ pub struct BodyState {
 }
 
 impl BodyState {
-    /// First half kick and drift; kinematic bodies (zero acceleration) just drift.
+    /// Velocity and spin half a step on: `v + ½ a Δt`, `ω + ½ α Δt`.
     #[inline]
-    pub fn kick_drift(&mut self, dt: f64, rotates: bool) {
-        self.velocity += 0.5 * dt * self.acceleration;
-        self.spin += 0.5 * dt * self.angular_acceleration;
-        self.position += dt * self.velocity;
-        self.angle += dt * self.spin;
+    pub fn half_kicked(&self, dt: f64) -> (DVec2, f64) {
+        (
+            self.velocity + 0.5 * dt * self.acceleration,
+            self.spin + 0.5 * dt * self.angular_acceleration,
+        )
+    }
+
+    /// The next step's first half kick and drift: `x ← x + (v + ½ a Δt) Δt`, the same for the
+    /// angle; the stored velocity stays that at the end of the step.
+    #[inline]
+    pub fn drift(&mut self, dt: f64, rotates: bool) {
+        let (velocity, spin) = self.half_kicked(dt);
+        self.position += dt * velocity;
+        self.angle += dt * spin;
         if rotates {
             self.rotation = DVec2::from_angle(self.angle);
         }
-    }
-
-    /// Second half kick with the accelerations of the new forces.
-    #[inline]
-    pub fn kick(&mut self, dt: f64) {
-        self.velocity += 0.5 * dt * self.acceleration;
-        self.spin += 0.5 * dt * self.angular_acceleration;
     }
 }
 

@@ -399,7 +399,7 @@ impl Simulation {
         };
         sim.update_discs();
         sim.rebuild_contacts();
-        sim.evaluate_forces(false);
+        sim.evaluate_forces(false, 0.0);
         sim
     }
 
@@ -510,22 +510,16 @@ impl Simulation {
             return;
         }
         let dt = self.dt;
+        // The bodies drifted into this step at the end of the last one.
         let speed = self.drive.speed(self.time + 0.5 * dt);
-        self.bodies[self.top_body as usize].velocity = DVec2::new(0.0, -speed);
         self.travel += speed * dt;
-        let props = &self.body_props;
-        self.bodies
-            .par_iter_mut()
-            .zip(props.par_iter())
-            .with_min_len(512)
-            .for_each(|(b, p)| b.kick_drift(dt, p.is_clump));
         if self.update_discs() {
             self.rebuild_contacts();
         }
-        self.evaluate_forces(true);
+        self.evaluate_forces(true, self.time + dt);
         self.time += dt;
         self.step += 1;
-        self.measure();
+        self.measure(speed);
     }
 
     /// Disc positions, velocities and spins from their bodies. Returns whether some disc
@@ -534,6 +528,7 @@ impl Simulation {
         let bodies = &self.bodies;
         let disc_body = &self.disc_body;
         let offsets = &self.disc_offset;
+        let dt = self.dt;
         let built_at = &self.built_at;
         let limit = 0.5 * SKIN * 2.0 * self.radius;
         let limit2 = limit * limit;
@@ -547,10 +542,11 @@ impl Simulation {
                 // A disc that is a body of its own has a zero offset: the same arithmetic
                 // serves it, without a branch on the body kind.
                 let body = &bodies[disc_body[i] as usize];
+                let (velocity, spin) = body.half_kicked(dt);
                 let arm = body.rotation.rotate(offsets[i]);
                 *x = body.position + arm;
-                *v = body.velocity + body.spin * arm.perp();
-                *w = body.spin;
+                *v = velocity + spin * arm.perp();
+                *w = spin;
                 built_at
                     .get(i)
                     .is_none_or(|x0| x.distance_squared(*x0) > limit2)
@@ -611,8 +607,9 @@ impl Simulation {
     }
 
     /// Pair forces at the present positions, then each body's resultant and acceleration,
-    /// and, with `kick`, the second half kick of the step.
-    fn evaluate_forces(&mut self, kick: bool) {
+    /// with `kick` the second half kick of the step, and the first half kick and drift of the
+    /// next step, which starts at time `next_start` (s).
+    fn evaluate_forces(&mut self, kick: bool, next_start: f64) {
         let pairs = self.links.len() + self.contacts.len();
         self.pair_forces.resize(pairs, PairForce::default());
         if self.pair_adjacency.entries.len() != 2 * pairs {
@@ -662,6 +659,8 @@ impl Simulation {
             self.body_chunks = body_chunks(&self.member_start);
         }
         let bounds = &self.body_chunks;
+        let next_speed = self.drive.speed(next_start + 0.5 * dt);
+        self.bodies[self.top_body as usize].velocity = DVec2::new(0.0, -next_speed);
         let damping_parts: Vec<f64> = split_at_bounds(&mut self.bodies, bounds)
             .into_par_iter()
             .zip(split_at_bounds(&mut self.body_force, bounds))
@@ -693,27 +692,30 @@ impl Simulation {
                     *force_out = force;
                     *torque_out = torque;
                     let p = &props[b];
-                    if p.is_kinematic() {
-                        continue;
+                    if !p.is_kinematic() {
+                        // The velocity the forces of this step saw.
+                        let (velocity, spin) = body.half_kicked(dt);
+                        if alpha > 0.0 {
+                            let damped = local_damping(force, velocity, alpha);
+                            let damped_torque = if spin == 0.0 {
+                                torque
+                            } else {
+                                torque - alpha * torque.abs() * spin.signum()
+                            };
+                            damping += ((force - damped).dot(velocity)
+                                + (torque - damped_torque) * spin)
+                                * dt;
+                            force = damped;
+                            torque = damped_torque;
+                        }
+                        body.acceleration = force * p.inv_mass;
+                        body.angular_acceleration = torque * p.inv_inertia;
+                        if kick {
+                            body.velocity = velocity + 0.5 * dt * body.acceleration;
+                            body.spin = spin + 0.5 * dt * body.angular_acceleration;
+                        }
                     }
-                    if alpha > 0.0 {
-                        let damped = local_damping(force, body.velocity, alpha);
-                        let damped_torque = if body.spin == 0.0 {
-                            torque
-                        } else {
-                            torque - alpha * torque.abs() * body.spin.signum()
-                        };
-                        damping += ((force - damped).dot(body.velocity)
-                            + (torque - damped_torque) * body.spin)
-                            * dt;
-                        force = damped;
-                        torque = damped_torque;
-                    }
-                    body.acceleration = force * p.inv_mass;
-                    body.angular_acceleration = torque * p.inv_inertia;
-                    if kick {
-                        body.kick(dt);
-                    }
+                    body.drift(dt, p.is_clump);
                 }
                 damping
             })
@@ -728,12 +730,12 @@ impl Simulation {
         self.broken.add(&step.broken);
     }
 
-    /// Loads, work, history rows, frames and the stop rule after a step.
-    fn measure(&mut self) {
+    /// Loads, work, history rows, frames and the stop rule after a step in which the top strip
+    /// moved at `speed` (m/s).
+    fn measure(&mut self, speed: f64) {
         let top = self.body_force[self.top_body as usize].y;
         let bottom = -self.body_force[self.bottom_body as usize].y;
-        let v = self.bodies[self.top_body as usize].velocity.y.abs();
-        self.ledger.work_in_j += 0.5 * (self.load_top + top) * v * self.dt;
+        self.ledger.work_in_j += 0.5 * (self.load_top + top) * speed * self.dt;
         self.load_top = top;
         self.load_bottom = bottom;
         self.load_sum_top += top;
