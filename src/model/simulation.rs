@@ -30,7 +30,7 @@ use crate::model::specimen::{generate, GenerationError, Specimen, SpecimenStats}
 use crate::model::view::{Frame, Geometry, Telemetry};
 
 /// Pairs per parallel work item; fixed so that chunked sums do not depend on thread count.
-const CHUNK: usize = 256;
+const CHUNK: usize = 128;
 /// Neighbour-list skin as a fraction of the disc diameter.
 const SKIN: f64 = 0.1;
 /// Stop once the load falls below this fraction of the peak.
