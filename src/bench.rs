@@ -17,8 +17,8 @@ pub struct BenchArgs {
     /// Override the disc diameter (mm) to bench finer or coarser discretisations.
     #[arg(long)]
     pub disc_diameter_mm: Option<f64>,
-    /// Timed steps.
-    #[arg(long, default_value_t = 2000)]
+    /// Timed steps (at least 1).
+    #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..))]
     pub steps: u64,
     /// Worker threads (default: all cores).
     #[arg(long)]

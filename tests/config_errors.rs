@@ -130,3 +130,26 @@ fn the_command_line_reports_a_bad_config_without_panicking() {
     assert!(!missing.status.success());
     assert!(String::from_utf8_lossy(&missing.stderr).contains("no/such/config.toml"));
 }
+
+/// `itsdem bench` refuses arguments that would time nothing or build no specimen, and says
+/// which argument is wrong.
+#[test]
+fn bench_names_a_bad_argument() {
+    let config = common::repo_path("configs/smoke.toml");
+    let cases: [(&[&str], &str); 2] = [
+        (&["--steps", "0"], "--steps"),
+        (&["--disc-diameter-mm=-1"], "disc_diameter_mm"),
+    ];
+    for (args, named) in cases {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_itsdem"))
+            .arg("bench")
+            .arg(&config)
+            .args(args)
+            .output()
+            .expect("itsdem runs");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} was accepted");
+        assert!(stderr.contains(named), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+}
