@@ -612,7 +612,9 @@ impl Simulation {
     fn evaluate_forces(&mut self, kick: bool, next_start: f64) {
         let pairs = self.links.len() + self.contacts.len();
         self.pair_forces.resize(pairs, PairForce::default());
-        if self.pair_adjacency.entries.len() != 2 * pairs {
+        if self.pair_adjacency.start.len() != self.positions.len() + 1
+            || self.pair_adjacency.entries.len() != 2 * pairs
+        {
             // Restored from a snapshot, which leaves derived data out.
             self.pair_adjacency = self.build_pair_adjacency();
         }
