@@ -119,7 +119,7 @@ pub struct Simulation {
 
     /// The last forces of the links, then of the contacts, one slot per pair.
     #[serde(skip)]
-    pair_forces: Vec<PairForce>,
+    last_pair_forces: Vec<PairForce>,
     /// Each disc's slots in `pair_forces`, its links first (see [`Adjacency`]); derived from
     /// the links and contacts, rebuilt with the contact list.
     #[serde(skip)]
@@ -331,15 +331,11 @@ impl Simulation {
         );
         let laws = build_laws(params, r, &disc_mass, &specimen.materials, dt);
 
-        let gauge_mean = |g: &[u32]| {
-            g.iter()
-                .map(|&i| specimen.positions[i as usize].x)
-                .sum::<f64>()
-                / g.len() as f64
-        };
-        let gauge_width0 = gauge_mean(&specimen.right_gauge) - gauge_mean(&specimen.left_gauge);
+        let gauge_width0 = gauge_mean(&specimen.positions, &specimen.right_gauge)
+            - gauge_mean(&specimen.positions, &specimen.left_gauge);
         let bond_strength = params.fracture.sn_max_pa * params.numerics.bond_area_factor * d * t;
 
+        let chunk_bounds = body_chunks(&member_start);
         let mut sim = Simulation {
             params: params.clone(),
             seed,
@@ -393,9 +389,9 @@ impl Simulation {
             max_steps: None,
             stop: None,
             pending_frames: Vec::new(),
-            pair_forces: Vec::new(),
+            last_pair_forces: Vec::new(),
             pair_adjacency: Adjacency::default(),
-            body_chunks: Vec::new(),
+            body_chunks: chunk_bounds,
         };
         sim.update_discs();
         sim.rebuild_contacts();
@@ -492,6 +488,10 @@ impl Simulation {
     /// The steps run as one job of the current rayon pool, so that the parallel loops inside
     /// each step are not handed from a foreign thread to the pool five times a step.
     pub fn advance(&mut self, n: u64) -> u64 {
+        if self.body_chunks.is_empty() {
+            // Restored from a snapshot.
+            self.derive_unsaved();
+        }
         let start = self.step;
         rayon::scope(|_| {
             for _ in 0..n {
@@ -504,8 +504,15 @@ impl Simulation {
         self.step - start
     }
 
+    /// What the run state leaves out of a snapshot because it follows from the rest: the
+    /// force gather's body ranges and the per-disc force slots.
+    fn derive_unsaved(&mut self) {
+        self.body_chunks = body_chunks(&self.member_start);
+        self.derive_pair_slots();
+    }
+
     /// One velocity-Verlet step.
-    pub fn step_once(&mut self) {
+    fn step_once(&mut self) {
         if self.stop.is_some() {
             return;
         }
@@ -595,30 +602,25 @@ impl Simulation {
             })
             .collect();
         self.contacts = contacts;
-        self.pair_adjacency = self.build_pair_adjacency();
+        self.derive_pair_slots();
         self.built_at = self.positions.clone();
     }
 
-    /// Per disc, the slots of its links, then those of its contacts, each in list order.
-    fn build_pair_adjacency(&self) -> Adjacency {
+    /// One force slot per link, then per contact, and per disc the slots of its links, then
+    /// those of its contacts, each in list order.
+    fn derive_pair_slots(&mut self) {
         let links = self.links.iter().map(|l| (l.i, l.j));
         let contacts = self.contacts.iter().map(|c| (c.i, c.j));
-        Adjacency::build(self.positions.len(), links.chain(contacts))
+        self.pair_adjacency = Adjacency::build(self.positions.len(), links.chain(contacts));
+        self.last_pair_forces
+            .resize(self.links.len() + self.contacts.len(), PairForce::default());
     }
 
     /// Pair forces at the present positions, then each body's resultant and acceleration,
     /// with `kick` the second half kick of the step, and the first half kick and drift of the
     /// next step, which starts at time `next_start` (s).
     fn evaluate_forces(&mut self, kick: bool, next_start: f64) {
-        let pairs = self.links.len() + self.contacts.len();
-        self.pair_forces.resize(pairs, PairForce::default());
-        if self.pair_adjacency.start.len() != self.positions.len() + 1
-            || self.pair_adjacency.entries.len() != 2 * pairs
-        {
-            // Restored from a snapshot, which leaves derived data out.
-            self.pair_adjacency = self.build_pair_adjacency();
-        }
-        let (link_forces, contact_forces) = self.pair_forces.split_at_mut(self.links.len());
+        let (link_forces, contact_forces) = self.last_pair_forces.split_at_mut(self.links.len());
         let kin = Kinematics {
             positions: &self.positions,
             velocities: &self.velocities,
@@ -651,15 +653,12 @@ impl Simulation {
         // Resultants per body, summing each disc's pairs in adjacency order.
         let alpha = self.params.numerics.local_damping;
         let dt = self.dt;
-        let pair_forces = &self.pair_forces;
+        let pair_forces = &self.last_pair_forces;
         let pair_adjacency = &self.pair_adjacency;
         let positions = &self.positions;
         let member_start = &self.member_start;
         let members = &self.members;
         let props = &self.body_props;
-        if self.body_chunks.last() != Some(&(self.bodies.len() as u32)) {
-            self.body_chunks = body_chunks(&self.member_start);
-        }
         let bounds = &self.body_chunks;
         let next_speed = self.drive.speed(next_start + 0.5 * dt);
         self.bodies[self.top_body as usize].velocity = DVec2::new(0.0, -next_speed);
@@ -832,7 +831,7 @@ impl Simulation {
         let contact_pairs = self.contacts.iter().map(|c| (c.i, c.j));
         link_pairs
             .chain(contact_pairs)
-            .zip(&self.pair_forces)
+            .zip(&self.last_pair_forces)
             .map(move |((i, j), f)| {
                 (
                     self.positions[i as usize],
@@ -926,7 +925,7 @@ impl Simulation {
             bond_status: self.links.iter().map(|l| l.status).collect(),
             bond_force_n: (0..self.links.len())
                 .map(|k| {
-                    self.pair_forces
+                    self.last_pair_forces
                         .get(k)
                         .map_or(0.0, |f| f.force.length() as f32)
                 })
