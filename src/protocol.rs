@@ -152,18 +152,17 @@ pub fn codec() -> tokio_util::codec::LengthDelimitedCodec {
 }
 
 impl CrackMap {
-    /// The crack map of a simulation as it is now.
+    /// The crack map of a simulation as it is now (only what the map draws: the daemon
+    /// builds it on its stepping thread).
     pub fn of(sim: &crate::model::Simulation) -> Self {
-        let geometry = sim.geometry();
-        let frame = sim.frame();
         CrackMap {
-            specimen_diameter_m: geometry.specimen_diameter_m,
-            disc_radius_m: geometry.disc_radius_m,
-            positions: frame.positions,
-            materials: geometry.materials,
-            bonds: geometry.bonds,
-            bond_status: frame.bond_status,
-            bond_damage: frame.bond_damage,
+            specimen_diameter_m: sim.params.specimen.diameter_m,
+            disc_radius_m: sim.radius,
+            positions: sim.picture_positions(),
+            materials: sim.materials().to_vec(),
+            bonds: sim.bonds(),
+            bond_status: sim.bond_status(),
+            bond_damage: sim.bond_damage(),
         }
     }
 }

@@ -892,11 +892,42 @@ impl Simulation {
             disc_radius_m: self.radius,
             materials: self.materials.clone(),
             particle_of: self.particle_of.clone(),
-            bonds: self.links.iter().map(|l| (l.i, l.j)).collect(),
+            bonds: self.bonds(),
             bond_kinds: self.links.iter().map(|l| l.kind).collect(),
             top_strip: self.top_strip.clone(),
             bottom_strip: self.bottom_strip.clone(),
         }
+    }
+
+    /// The bonded pairs, in link order.
+    pub fn bonds(&self) -> Vec<(u32, u32)> {
+        self.links.iter().map(|l| (l.i, l.j)).collect()
+    }
+
+    /// Disc centres (m) in single precision, for pictures.
+    pub fn picture_positions(&self) -> Vec<[f32; 2]> {
+        self.positions
+            .iter()
+            .map(|p| [p.x as f32, p.y as f32])
+            .collect()
+    }
+
+    /// Each bond's damage, 1 once it has broken.
+    pub fn bond_damage(&self) -> Vec<f32> {
+        self.links
+            .iter()
+            .map(|l| {
+                if l.status == BondStatus::Intact {
+                    l.damage.damage() as f32
+                } else {
+                    1.0
+                }
+            })
+            .collect()
+    }
+
+    pub fn bond_status(&self) -> Vec<BondStatus> {
+        self.links.iter().map(|l| l.status).collect()
     }
 
     /// The present positions and bond states.
@@ -906,23 +937,9 @@ impl Simulation {
             sim_time_s: self.time,
             top_displacement_mm: self.top_displacement() * 1e3,
             load_top_n: self.load_top,
-            positions: self
-                .positions
-                .iter()
-                .map(|p| [p.x as f32, p.y as f32])
-                .collect(),
-            bond_damage: self
-                .links
-                .iter()
-                .map(|l| {
-                    if l.status == BondStatus::Intact {
-                        l.damage.damage() as f32
-                    } else {
-                        1.0
-                    }
-                })
-                .collect(),
-            bond_status: self.links.iter().map(|l| l.status).collect(),
+            positions: self.picture_positions(),
+            bond_damage: self.bond_damage(),
+            bond_status: self.bond_status(),
             bond_force_n: (0..self.links.len())
                 .map(|k| {
                     self.last_pair_forces
