@@ -67,7 +67,8 @@ pub fn run_to_end(
     Ok(start.elapsed().as_secs_f64())
 }
 
-/// Writes history.csv and summary.json of a finished run.
+/// Writes the final frame, history.csv and summary.json of a finished run (the geometry the
+/// frame refers to is written when the run starts).
 pub fn write_results(
     sim: &Simulation,
     out: &Path,
@@ -75,6 +76,7 @@ pub fn write_results(
     wall_s: f64,
 ) -> Result<Summary> {
     let summary = sim.summary(wall_s, &config.hash());
+    output::write_frame(out, &sim.frame())?;
     output::write_history(out, sim.history())?;
     output::write_summary(out, &summary)?;
     Ok(summary)
@@ -119,9 +121,7 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
         sim.links().len(),
         sim.dt
     );
-    if config.output.frame_every_records > 0 {
-        output::write_geometry(&out, &sim.geometry())?;
-    }
+    output::write_geometry(&out, &sim.geometry())?;
     let tty = std::io::stderr().is_terminal();
     let mut last_line = 0.0;
     let wall = run_to_end(&mut sim, &out, |sim, wall| {
@@ -135,8 +135,6 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
     if tty {
         note!();
     }
-    output::write_geometry(&out, &sim.geometry())?;
-    output::write_frame(&out, &sim.frame())?;
     let summary = write_results(&sim, &out, &config, wall)?;
     note!(
         "{}: ITS {:.1} kPa (peak {:.2} N at {:.3} mm), {} steps in {:.1} s, stop: {}; results in {}",

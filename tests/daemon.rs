@@ -186,6 +186,28 @@ fn assert_same_as_reference(dir: &Path) {
     let ours = std::fs::read(dir.join("history.csv")).unwrap();
     let theirs = std::fs::read(reference.join("history.csv")).unwrap();
     assert!(ours == theirs, "history.csv differs from the reference");
+    // The geometry and the final frame, which the report draws the crack map from.
+    let frames = |dir: &Path| -> Vec<(std::ffi::OsString, Vec<u8>)> {
+        let mut files: Vec<_> = std::fs::read_dir(dir.join("frames"))
+            .unwrap_or_else(|e| panic!("{}: no frames/: {e}", dir.display()))
+            .map(|entry| {
+                let path = entry.unwrap().path();
+                (
+                    path.file_name().unwrap().to_owned(),
+                    std::fs::read(&path).unwrap(),
+                )
+            })
+            .collect();
+        files.sort();
+        files
+    };
+    let (ours, theirs) = (frames(dir), frames(reference));
+    assert_eq!(
+        ours.len(),
+        2,
+        "frames/ holds the geometry and the final frame"
+    );
+    assert!(ours == theirs, "frames/ differs from the reference");
 }
 
 fn wait_finished(root: &Path, name: &str) {

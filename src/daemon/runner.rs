@@ -158,9 +158,7 @@ impl Runner {
     /// final checkpoint and files.
     pub fn run(mut self) -> Result<Outcome> {
         self.save_record()?;
-        if self.config.output.frame_every_records > 0 {
-            output::write_geometry(&self.folder.dir, &self.sim.geometry())?;
-        }
+        output::write_geometry(&self.folder.dir, &self.sim.geometry())?;
         let outcome = self.step_until_end();
         self.finish(outcome)?;
         Ok(outcome)

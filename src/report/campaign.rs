@@ -247,7 +247,6 @@ pub fn run_specimen(
     let mut sim = simulate::build(&specimen.config, specimen.seed)?;
     output::write_geometry(out, &sim.geometry())?;
     let wall = simulate::run_to_end(&mut sim, out, |sim, wall| progress(sim, wall))?;
-    output::write_frame(out, &sim.frame())?;
     simulate::write_results(&sim, out, &specimen.config, wall)
 }
 

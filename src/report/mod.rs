@@ -64,7 +64,8 @@ pub fn report(args: ReportArgs) -> Result<()> {
 fn no_frames_note(dir: &Path) -> String {
     format!(
         "{} has no frames/ (geometry.bin and a frame): no crack map and no VTK; \
-         rerun it with a current `itsdem simulate`, which always writes the final frame",
+         rerun it with a current itsdem (`simulate`, `run` or `campaign`), which always writes \
+         the final frame",
         dir.display()
     )
 }
