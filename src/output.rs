@@ -15,6 +15,19 @@ pub const CONFIG_FILE: &str = "config.toml";
 pub const FRAMES_DIR: &str = "frames";
 pub const GEOMETRY_FILE: &str = "geometry.bin";
 
+/// The file stem of a config path (`mdc19` for `configs/mdc19.toml`; `run` without one).
+pub fn config_stem(config: &Path) -> String {
+    config
+        .file_stem()
+        .map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned())
+}
+
+/// The name of a run and of its folder, wherever it is made (`simulate`, `run`, `campaign`):
+/// `<config stem>-s<seed>`.
+pub fn run_name(config_stem: &str, seed: u64) -> String {
+    format!("{config_stem}-s{seed}")
+}
+
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder, fsync, rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     use std::io::Write;

@@ -39,11 +39,7 @@ pub fn build(config: &Config, seed: u64) -> Result<Simulation> {
 
 /// Default output folder for a config and seed.
 pub fn default_out_dir(config_path: &Path, seed: u64) -> PathBuf {
-    let stem = config_path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "run".into());
-    PathBuf::from("out").join(format!("{stem}-s{seed}"))
+    PathBuf::from("out").join(output::run_name(&output::config_stem(config_path), seed))
 }
 
 /// Steps `sim` to its end, calling `progress` about twice a second; writes frames to `out`.

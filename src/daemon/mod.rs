@@ -112,13 +112,6 @@ fn check_threads(threads: Option<usize>) -> Result<()> {
     Ok(())
 }
 
-fn default_name(config: &Path, seed: u64) -> String {
-    let stem = config
-        .file_stem()
-        .map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
-    format!("{stem}-s{seed}")
-}
-
 /// `itsdem run`: creates the run's folder, then drives it here (`--foreground`) or in a
 /// detached daemon.
 pub fn run(args: RunArgs) -> Result<()> {
@@ -128,7 +121,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     let name = args
         .name
         .clone()
-        .unwrap_or_else(|| default_name(&args.config, seed));
+        .unwrap_or_else(|| output::run_name(&output::config_stem(&args.config), seed));
     let given = std::fs::read(&args.config)
         .with_context(|| format!("cannot read {}", args.config.display()))?;
     let folder = RunFolder::create(&root(args.dir.as_deref()), &name)?;
@@ -264,6 +257,7 @@ mod tests {
 
     #[test]
     fn the_default_name_is_the_config_and_seed() {
-        assert_eq!(default_name(Path::new("configs/mdc19.toml"), 7), "mdc19-s7");
+        let stem = output::config_stem(Path::new("configs/mdc19.toml"));
+        assert_eq!(output::run_name(&stem, 7), "mdc19-s7");
     }
 }

@@ -180,7 +180,7 @@ fn mean_its(
             config_path: format!("{stem} with bond_area_factor = {factor}"),
             config: trial_config.clone(),
             seed,
-            dir: folder.join(Specimen::folder_name(stem, seed)),
+            dir: folder.join(output::run_name(stem, seed)),
         })
         .collect();
     let batch = run_specimens(&specimens, parallelism)?;
@@ -196,11 +196,7 @@ fn mean_its(
 
 pub fn calibrate(args: CalibrateArgs) -> Result<()> {
     let config = Config::load(&args.config)?;
-    let stem = args
-        .config
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "config".into());
+    let stem = output::config_stem(&args.config);
     let out = args
         .out
         .clone()

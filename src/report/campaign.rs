@@ -55,11 +55,6 @@ pub struct Specimen {
 }
 
 impl Specimen {
-    /// Folder name of a specimen: `<config stem>-s<seed>`.
-    pub fn folder_name(stem: &str, seed: u64) -> String {
-        format!("{stem}-s{seed}")
-    }
-
     /// The summary of this specimen if its folder holds a finished run of the same config and
     /// seed.
     pub fn finished_summary(&self) -> Option<Summary> {
@@ -302,7 +297,7 @@ pub fn plan(configs: &[PathBuf], seeds: u64, out: &Path) -> Result<Vec<Specimen>
                 config_path: path.display().to_string(),
                 config: config.clone(),
                 seed,
-                dir: out.join(Specimen::folder_name(&stem, seed)),
+                dir: out.join(output::run_name(&stem, seed)),
             });
         }
     }
