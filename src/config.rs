@@ -209,11 +209,17 @@ const KPA: f64 = 1e3;
 impl Config {
     /// Reads, parses and validates a config file.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        Config::load_with_text(path).map(|(config, _)| config)
+    }
+
+    /// [`Config::load`], also returning the text that was parsed (to keep it verbatim).
+    pub fn load_with_text(path: &Path) -> Result<(Config, String), ConfigError> {
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
             path: path.to_path_buf(),
             source,
         })?;
-        Config::from_toml(&text, path)
+        let config = Config::from_toml(&text, path)?;
+        Ok((config, text))
     }
 
     /// Parses and validates config text; `path` is only used in error messages.

@@ -22,7 +22,7 @@ use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 
 pub use client::{command, ls, status, LsArgs, NameArgs, StatusArgs};
 
@@ -116,16 +116,14 @@ fn check_threads(threads: Option<usize>) -> Result<()> {
 /// detached daemon.
 pub fn run(args: RunArgs) -> Result<()> {
     check_threads(args.threads)?;
-    let config = Config::load(&args.config)?;
+    let (config, given) = Config::load_with_text(&args.config)?;
     let seed = args.seed.unwrap_or(config.seed);
     let name = args
         .name
         .clone()
         .unwrap_or_else(|| output::run_name(&output::config_stem(&args.config), seed));
-    let given = std::fs::read(&args.config)
-        .with_context(|| format!("cannot read {}", args.config.display()))?;
     let folder = RunFolder::create(&root(args.dir.as_deref()), &name)?;
-    output::write_atomic(&folder.config_path(), &given)?;
+    output::write_atomic(&folder.config_path(), given.as_bytes())?;
     folder.write_record(&RunRecord {
         name: name.clone(),
         mixture: config.mixture.clone(),
