@@ -21,6 +21,21 @@ macro_rules! note {
     }};
 }
 
+/// Sets the number of worker threads of the physics (the global rayon pool); `None` keeps
+/// one per core. Called once, before any stepping.
+pub fn init_worker_threads(threads: Option<usize>) -> anyhow::Result<()> {
+    if let Some(n) = threads {
+        if n == 0 {
+            anyhow::bail!("--threads must be at least 1");
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| anyhow::anyhow!("cannot set up the worker threads: {e}"))?;
+    }
+    Ok(())
+}
+
 pub mod bench;
 pub mod config;
 pub mod daemon;

@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand};
 
 use itsdem::bench::{bench, BenchArgs};
 use itsdem::daemon::{self, LsArgs, NameArgs, ResumeArgs, RunArgs, StatusArgs};
+use itsdem::init_worker_threads;
 use itsdem::protocol::ClientMessage;
 use itsdem::report::calibrate::{calibrate, CalibrateArgs};
 use itsdem::report::campaign::{campaign, CampaignArgs};
@@ -54,23 +55,11 @@ enum Command {
     Attach(AttachArgs),
 }
 
-fn init_threads(threads: Option<usize>) -> anyhow::Result<()> {
-    if let Some(n) = threads {
-        if n == 0 {
-            anyhow::bail!("--threads must be at least 1");
-        }
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()?;
-    }
-    Ok(())
-}
-
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Simulate(args) => init_threads(args.threads).and_then(|_| simulate(args)),
-        Command::Bench(args) => init_threads(args.threads).and_then(|_| bench(args)),
+        Command::Simulate(args) => init_worker_threads(args.threads).and_then(|_| simulate(args)),
+        Command::Bench(args) => init_worker_threads(args.threads).and_then(|_| bench(args)),
         Command::Report(args) => report(args),
         Command::Campaign(args) => campaign(args),
         Command::Calibrate(args) => calibrate(args),

@@ -53,16 +53,6 @@ fn init_logging(folder: &RunFolder) -> Result<()> {
     Ok(())
 }
 
-fn init_threads(threads: Option<usize>) -> Result<()> {
-    if let Some(n) = threads {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()
-            .context("cannot set up the worker threads")?;
-    }
-    Ok(())
-}
-
 fn drive(folder: &RunFolder) -> Result<Outcome> {
     let _lock = folder.lock()?;
     let mut record = folder.read_record()?;
@@ -77,7 +67,7 @@ fn drive(folder: &RunFolder) -> Result<Outcome> {
         record.name,
         folder.dir.display()
     );
-    init_threads(record.threads)?;
+    crate::init_worker_threads(record.threads)?;
     let config = Config::load(&folder.config_path())?;
     if config.hash() != record.config_hash {
         bail!(
