@@ -205,6 +205,9 @@ pub fn decode(path: &Path, bytes: &[u8], config_hash: &str) -> Result<Checkpoint
             payload.len() - used
         )));
     }
+    simulation
+        .check_consistency()
+        .map_err(|problem| corrupt(format!("inconsistent run state: {problem}")))?;
     if simulation.steps() != header.step {
         return Err(corrupt(format!(
             "header says step {} but the payload is at step {}",

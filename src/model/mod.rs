@@ -15,6 +15,7 @@ pub mod neighbours;
 pub mod params;
 pub mod simulation;
 pub mod specimen;
+mod team;
 pub mod view;
 
 pub use simulation::{BuildError, Simulation};

@@ -9,7 +9,6 @@
 //! number of threads.
 
 use glam::DVec2;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::model::bodies::{kinetic_energy, local_damping, BodyProperties, BodyState};
@@ -27,6 +26,7 @@ use crate::model::measure::{
 use crate::model::neighbours::{pairs_within, Adjacency};
 use crate::model::params::{MasticSteelLaw, ModelParams, StiffnessReading};
 use crate::model::specimen::{generate, GenerationError, Specimen, SpecimenStats};
+use crate::model::team::{Scatter, Team};
 use crate::model::view::{Frame, Geometry, Telemetry};
 
 /// Pairs per parallel work item; fixed so that chunked sums do not depend on thread count.
@@ -127,6 +127,61 @@ pub struct Simulation {
     /// Boundaries of the body ranges the force gather hands out (see [`body_chunks`]).
     #[serde(skip)]
     body_chunks: Vec<u32>,
+    /// The discs where the bodies have drifted for the next step, placed by the force gather.
+    #[serde(skip)]
+    next: DiscKinematics,
+    /// Whether some disc of `next` has moved more than half the skin since the contact list
+    /// was built, so that the next step starts with a rebuild.
+    #[serde(skip)]
+    rebuild_due: bool,
+}
+
+/// Positions (m), velocities (m/s) and spins (rad/s) of all discs.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct DiscKinematics {
+    positions: Vec<DVec2>,
+    velocities: Vec<DVec2>,
+    spins: Vec<f64>,
+}
+
+/// How discs sit on their bodies: what placing a disc needs.
+struct Placement<'a> {
+    disc_offset: &'a [DVec2],
+    built_at: &'a [DVec2],
+    /// Squared distance (m²) from `built_at` beyond which the contact list is stale.
+    limit2: f64,
+}
+
+impl<'a> Placement<'a> {
+    /// Discs of radius `radius` (m) are out of reach once they have moved half the skin.
+    fn new(disc_offset: &'a [DVec2], built_at: &'a [DVec2], radius: f64) -> Self {
+        let limit = 0.5 * SKIN * 2.0 * radius;
+        Placement {
+            disc_offset,
+            built_at,
+            limit2: limit * limit,
+        }
+    }
+
+    /// Position, velocity and spin of disc `i` on `body`, which moves at `velocity` and
+    /// `spin`, and whether the disc is out of the contact list's reach. A disc that is a
+    /// body of its own has a zero offset: the same arithmetic serves it, without a branch on
+    /// the body kind.
+    fn place(
+        &self,
+        body: &BodyState,
+        velocity: DVec2,
+        spin: f64,
+        i: usize,
+    ) -> (DVec2, DVec2, f64, bool) {
+        let arm = body.rotation.rotate(self.disc_offset[i]);
+        let x = body.position + arm;
+        let moved = self
+            .built_at
+            .get(i)
+            .is_none_or(|x0| x.distance_squared(*x0) > self.limit2);
+        (x, velocity + spin * arm.perp(), spin, moved)
+    }
 }
 
 /// A run of pairs with their force slots: one work item of the pair-force pass.
@@ -136,6 +191,14 @@ enum PairChunk<'a> {
 }
 
 impl PairChunk<'_> {
+    /// First disc of the run's first pair.
+    fn first_disc(&self) -> u32 {
+        match self {
+            PairChunk::Links(links, _) => links[0].i,
+            PairChunk::Contacts(contacts, _) => contacts[0].i,
+        }
+    }
+
     /// Advances every pair of the run; returns what they dissipated.
     fn advance(self, laws: &Laws, kin: &Kinematics) -> StepDissipation {
         let mut ledger = StepDissipation::default();
@@ -392,14 +455,100 @@ impl Simulation {
             last_pair_forces: Vec::new(),
             pair_adjacency: Adjacency::default(),
             body_chunks: chunk_bounds,
+            next: DiscKinematics::default(),
+            rebuild_due: false,
         };
-        sim.update_discs();
+        let mut at_rest = DiscKinematics::default();
+        sim.place_discs(&mut at_rest);
+        (sim.positions, sim.velocities, sim.spins) =
+            (at_rest.positions, at_rest.velocities, at_rest.spins);
         sim.rebuild_contacts();
-        sim.evaluate_forces(false, 0.0);
+        sim.next = sim.current_discs();
+        sim.evaluate_forces(&Team::solo(), false, 0.0);
         sim
     }
 
     /// Ends the run with `max_steps` once that many steps are done.
+    /// Checks what stepping relies on and a decoded snapshot could break: one entry per disc
+    /// in every per-disc list, one per body in every per-body list, bodies whose member
+    /// lists name every disc exactly once (under its own body), and pairs, strips and gauges
+    /// that name existing discs and laws. Returns what is wrong.
+    pub fn check_consistency(&self) -> Result<(), String> {
+        let n = self.positions.len();
+        let per_disc = [
+            ("velocities", self.velocities.len()),
+            ("spins", self.spins.len()),
+            ("materials", self.materials.len()),
+            ("particle numbers", self.particle_of.len()),
+            ("disc bodies", self.disc_body.len()),
+            ("disc offsets", self.disc_offset.len()),
+            ("disc masses", self.disc_mass.len()),
+            ("body members", self.members.len()),
+        ];
+        for (what, len) in per_disc {
+            if len != n {
+                return Err(format!("{len} {what} for {n} discs"));
+            }
+        }
+        if !self.built_at.is_empty() && self.built_at.len() != n {
+            return Err(format!(
+                "{} contact-list positions for {n} discs",
+                self.built_at.len()
+            ));
+        }
+        let bodies = self.bodies.len();
+        let per_body = [
+            ("body properties", self.body_props.len()),
+            ("body forces", self.body_force.len()),
+            ("body torques", self.body_torque.len()),
+            (
+                "member list bounds",
+                self.member_start.len().saturating_sub(1),
+            ),
+        ];
+        for (what, len) in per_body {
+            if len != bodies {
+                return Err(format!("{len} {what} for {bodies} bodies"));
+            }
+        }
+        if self.member_start.first() != Some(&0) || self.member_start.last() != Some(&(n as u32)) {
+            return Err("the member lists do not cover the discs".into());
+        }
+        let mut listed = vec![false; n];
+        for (b, w) in self.member_start.windows(2).enumerate() {
+            if w[0] > w[1] {
+                return Err(format!("body {b} has a negative member count"));
+            }
+            for &disc in &self.members[w[0] as usize..w[1] as usize] {
+                let i = disc as usize;
+                if i >= n || listed[i] || self.disc_body[i] as usize != b {
+                    return Err(format!("body {b} lists disc {disc}, which is not its own"));
+                }
+                listed[i] = true;
+            }
+        }
+        let disc_ok = |i: u32| (i as usize) < n;
+        let pairs_ok = self.links.iter().all(|l| disc_ok(l.i) && disc_ok(l.j))
+            && self.contacts.iter().all(|c| {
+                disc_ok(c.i) && disc_ok(c.j) && (c.law as usize) < self.laws.contact.len()
+            });
+        let lists_ok = [
+            &self.top_strip,
+            &self.bottom_strip,
+            &self.left_gauge,
+            &self.right_gauge,
+        ]
+        .iter()
+        .all(|list| list.iter().all(|&i| disc_ok(i)));
+        if !pairs_ok || !lists_ok {
+            return Err("a pair, strip or gauge names a disc or law that does not exist".into());
+        }
+        if self.top_body as usize >= bodies || self.bottom_body as usize >= bodies {
+            return Err("a strip body does not exist".into());
+        }
+        Ok(())
+    }
+
     pub fn set_max_steps(&mut self, max_steps: Option<u64>) {
         self.max_steps = max_steps;
     }
@@ -485,80 +634,86 @@ impl Simulation {
 
     /// Runs up to `n` steps; stops early when the test ends. Returns the steps taken.
     ///
-    /// The steps run as one job of the current rayon pool, so that the parallel loops inside
-    /// each step are not handed from a foreign thread to the pool five times a step.
+    /// The steps run on the calling thread with a [`Team`] of the current rayon pool's
+    /// threads, which stays together for all `n` steps.
     pub fn advance(&mut self, n: u64) -> u64 {
         if self.body_chunks.is_empty() {
             // Restored from a snapshot.
             self.derive_unsaved();
         }
         let start = self.step;
-        rayon::scope(|_| {
+        Team::with_pool_threads(|team| {
             for _ in 0..n {
                 if self.stop.is_some() {
                     break;
                 }
-                self.step_once();
+                self.step_once(team);
             }
         });
         self.step - start
     }
 
     /// What the run state leaves out of a snapshot because it follows from the rest: the
-    /// force gather's body ranges and the per-disc force slots.
+    /// force gather's body ranges, the per-disc force slots and the discs' next places.
     fn derive_unsaved(&mut self) {
+        // The force gather's writes to the discs are sound only on consistent member lists.
+        if let Err(problem) = self.check_consistency() {
+            panic!("inconsistent run state: {problem}");
+        }
         self.body_chunks = body_chunks(&self.member_start);
         self.derive_pair_slots();
+        let mut next = DiscKinematics::default();
+        self.rebuild_due = self.place_discs(&mut next);
+        self.next = next;
     }
 
     /// One velocity-Verlet step.
-    fn step_once(&mut self) {
+    fn step_once(&mut self, team: &Team) {
         if self.stop.is_some() {
             return;
         }
         let dt = self.dt;
-        // The bodies drifted into this step at the end of the last one.
+        // The bodies drifted into this step at the end of the last one, and their discs
+        // were placed there.
         let speed = self.drive.speed(self.time + 0.5 * dt);
         self.travel += speed * dt;
-        if self.update_discs() {
+        std::mem::swap(&mut self.positions, &mut self.next.positions);
+        std::mem::swap(&mut self.velocities, &mut self.next.velocities);
+        std::mem::swap(&mut self.spins, &mut self.next.spins);
+        if self.rebuild_due {
             self.rebuild_contacts();
         }
-        self.evaluate_forces(true, self.time + dt);
+        self.evaluate_forces(team, true, self.time + dt);
         self.time += dt;
         self.step += 1;
-        self.measure(speed);
+        self.measure(team, speed);
     }
 
-    /// Disc positions, velocities and spins from their bodies. Returns whether some disc
-    /// has moved more than half the skin since the contact list was built.
-    fn update_discs(&mut self) -> bool {
-        let bodies = &self.bodies;
-        let disc_body = &self.disc_body;
-        let offsets = &self.disc_offset;
-        let dt = self.dt;
-        let built_at = &self.built_at;
-        let limit = 0.5 * SKIN * 2.0 * self.radius;
-        let limit2 = limit * limit;
-        self.positions
-            .par_iter_mut()
-            .zip(self.velocities.par_iter_mut())
-            .zip(self.spins.par_iter_mut())
-            .enumerate()
-            .with_min_len(512)
-            .map(|(i, ((x, v), w))| {
-                // A disc that is a body of its own has a zero offset: the same arithmetic
-                // serves it, without a branch on the body kind.
-                let body = &bodies[disc_body[i] as usize];
-                let (velocity, spin) = body.half_kicked(dt);
-                let arm = body.rotation.rotate(offsets[i]);
-                *x = body.position + arm;
-                *v = velocity + spin * arm.perp();
-                *w = spin;
-                built_at
-                    .get(i)
-                    .is_none_or(|x0| x.distance_squared(*x0) > limit2)
-            })
-            .reduce(|| false, |a, b| a | b)
+    /// Every disc placed on its body, as the force gather places them; returns whether some
+    /// disc is out of the contact list's reach.
+    fn place_discs(&self, out: &mut DiscKinematics) -> bool {
+        let placement = Placement::new(&self.disc_offset, &self.built_at, self.radius);
+        let n = self.disc_body.len();
+        out.positions.resize(n, DVec2::ZERO);
+        out.velocities.resize(n, DVec2::ZERO);
+        out.spins.resize(n, 0.0);
+        let mut moved = false;
+        for (i, &b) in self.disc_body.iter().enumerate() {
+            let body = &self.bodies[b as usize];
+            let (velocity, spin) = body.half_kicked(self.dt);
+            let (x, v, w, out_of_reach) = placement.place(body, velocity, spin, i);
+            (out.positions[i], out.velocities[i], out.spins[i]) = (x, v, w);
+            moved |= out_of_reach;
+        }
+        moved
+    }
+
+    fn current_discs(&self) -> DiscKinematics {
+        DiscKinematics {
+            positions: self.positions.clone(),
+            velocities: self.velocities.clone(),
+            spins: self.spins.clone(),
+        }
     }
 
     /// Rebuilds the list of candidate contacts, carrying over the history of pairs that were
@@ -619,7 +774,7 @@ impl Simulation {
     /// Pair forces at the present positions, then each body's resultant and acceleration,
     /// with `kick` the second half kick of the step, and the first half kick and drift of the
     /// next step, which starts at time `next_start` (s).
-    fn evaluate_forces(&mut self, kick: bool, next_start: f64) {
+    fn evaluate_forces(&mut self, team: &Team, kick: bool, next_start: f64) {
         let (link_forces, contact_forces) = self.last_pair_forces.split_at_mut(self.links.len());
         let kin = Kinematics {
             positions: &self.positions,
@@ -629,7 +784,7 @@ impl Simulation {
             dt: self.dt,
         };
         let laws = &self.laws;
-        let work: Vec<PairChunk> = self
+        let mut work: Vec<PairChunk> = self
             .links
             .chunks_mut(CHUNK)
             .zip(link_forces.chunks_mut(CHUNK))
@@ -641,10 +796,11 @@ impl Simulation {
                     .map(|(pairs, forces)| PairChunk::Contacts(pairs, forces)),
             )
             .collect();
-        let parts: Vec<StepDissipation> = work
-            .into_par_iter()
-            .map(|chunk| chunk.advance(laws, &kin))
-            .collect();
+        // Both lists are sorted by first disc: ordered by where they start, the chunks of
+        // each thread's share of the pass lie in one region of the specimen, the one whose
+        // discs and bodies the same thread updates.
+        work.sort_by_key(PairChunk::first_disc);
+        let parts = team.map(work, |chunk| chunk.advance(laws, &kin));
         let mut step = StepDissipation::default();
         for p in &parts {
             step.add(p);
@@ -660,69 +816,88 @@ impl Simulation {
         let members = &self.members;
         let props = &self.body_props;
         let bounds = &self.body_chunks;
+        let placement = Placement::new(&self.disc_offset, &self.built_at, self.radius);
+        let next_positions = Scatter::new(&mut self.next.positions);
+        let next_velocities = Scatter::new(&mut self.next.velocities);
+        let next_spins = Scatter::new(&mut self.next.spins);
         let next_speed = self.drive.speed(next_start + 0.5 * dt);
         self.bodies[self.top_body as usize].velocity = DVec2::new(0.0, -next_speed);
-        let damping_parts: Vec<f64> = split_at_bounds(&mut self.bodies, bounds)
-            .into_par_iter()
+        let work: Vec<_> = split_at_bounds(&mut self.bodies, bounds)
+            .into_iter()
             .zip(split_at_bounds(&mut self.body_force, bounds))
             .zip(split_at_bounds(&mut self.body_torque, bounds))
             .zip(&bounds[..bounds.len() - 1])
-            .map(|(((bodies, forces), torques), &first)| {
-                let mut damping = 0.0;
-                for (k, ((body, force_out), torque_out)) in
-                    bodies.iter_mut().zip(forces).zip(torques).enumerate()
-                {
-                    let b = first as usize + k;
-                    let mut force = DVec2::ZERO;
-                    let mut torque = 0.0;
-                    let list = &members[member_start[b] as usize..member_start[b + 1] as usize];
-                    for &disc in list {
-                        let mut f = DVec2::ZERO;
-                        for &e in pair_adjacency.of(disc as usize) {
-                            let pf = &pair_forces[(e >> 1) as usize];
-                            // ±1 without a branch: the pair's second disc feels −F.
-                            let sign = 1.0 - 2.0 * (e & 1) as f64;
-                            f += sign * pf.force;
-                            torque += pf.torque;
-                        }
-                        if props[b].is_clump {
-                            torque += (positions[disc as usize] - body.position).perp_dot(f);
-                        }
-                        force += f;
-                    }
-                    *force_out = force;
-                    *torque_out = torque;
-                    let p = &props[b];
-                    if !p.is_kinematic() {
-                        // The velocity the forces of this step saw.
-                        let (velocity, spin) = body.half_kicked(dt);
-                        if alpha > 0.0 {
-                            let damped = local_damping(force, velocity, alpha);
-                            let damped_torque = if spin == 0.0 {
-                                torque
-                            } else {
-                                torque - alpha * torque.abs() * spin.signum()
-                            };
-                            damping += ((force - damped).dot(velocity)
-                                + (torque - damped_torque) * spin)
-                                * dt;
-                            force = damped;
-                            torque = damped_torque;
-                        }
-                        body.acceleration = force * p.inv_mass;
-                        body.angular_acceleration = torque * p.inv_inertia;
-                        if kick {
-                            body.velocity = velocity + 0.5 * dt * body.acceleration;
-                            body.spin = spin + 0.5 * dt * body.angular_acceleration;
-                        }
-                    }
-                    body.drift(dt, p.is_clump);
-                }
-                damping
-            })
             .collect();
-        for d in damping_parts {
-            step.damping += d;
+        let parts_of_bodies = team.map(work, |(((bodies, forces), torques), &first)| {
+            let mut damping = 0.0;
+            let mut moved = false;
+            for (k, ((body, force_out), torque_out)) in
+                bodies.iter_mut().zip(forces).zip(torques).enumerate()
+            {
+                let b = first as usize + k;
+                let mut force = DVec2::ZERO;
+                let mut torque = 0.0;
+                let list = &members[member_start[b] as usize..member_start[b + 1] as usize];
+                for &disc in list {
+                    let mut f = DVec2::ZERO;
+                    for &e in pair_adjacency.of(disc as usize) {
+                        let pf = &pair_forces[(e >> 1) as usize];
+                        // ±1 without a branch: the pair's second disc feels −F.
+                        let sign = 1.0 - 2.0 * (e & 1) as f64;
+                        f += sign * pf.force;
+                        torque += pf.torque;
+                    }
+                    if props[b].is_clump {
+                        torque += (positions[disc as usize] - body.position).perp_dot(f);
+                    }
+                    force += f;
+                }
+                *force_out = force;
+                *torque_out = torque;
+                let p = &props[b];
+                if !p.is_kinematic() {
+                    // The velocity the forces of this step saw.
+                    let (velocity, spin) = body.half_kicked(dt);
+                    if alpha > 0.0 {
+                        let damped = local_damping(force, velocity, alpha);
+                        let damped_torque = if spin == 0.0 {
+                            torque
+                        } else {
+                            torque - alpha * torque.abs() * spin.signum()
+                        };
+                        damping +=
+                            ((force - damped).dot(velocity) + (torque - damped_torque) * spin) * dt;
+                        force = damped;
+                        torque = damped_torque;
+                    }
+                    body.acceleration = force * p.inv_mass;
+                    body.angular_acceleration = torque * p.inv_inertia;
+                    if kick {
+                        body.velocity = velocity + 0.5 * dt * body.acceleration;
+                        body.spin = spin + 0.5 * dt * body.angular_acceleration;
+                    }
+                }
+                body.drift(dt, p.is_clump);
+                let (velocity, spin) = body.half_kicked(dt);
+                for &disc in list {
+                    let i = disc as usize;
+                    let (x, v, w, out_of_reach) = placement.place(body, velocity, spin, i);
+                    // SAFETY: a disc belongs to one body, and each body to one work item
+                    // (`validate` checks that `members` lists every disc once).
+                    unsafe {
+                        next_positions.write(i, x);
+                        next_velocities.write(i, v);
+                        next_spins.write(i, w);
+                    }
+                    moved |= out_of_reach;
+                }
+            }
+            (damping, moved)
+        });
+        self.rebuild_due = false;
+        for (damping, moved) in parts_of_bodies {
+            step.damping += damping;
+            self.rebuild_due |= moved;
         }
         self.ledger.fracture_j += step.fracture;
         self.ledger.viscous_j += step.viscous;
@@ -733,7 +908,7 @@ impl Simulation {
 
     /// Loads, work, history rows, frames and the stop rule after a step in which the top strip
     /// moved at `speed` (m/s).
-    fn measure(&mut self, speed: f64) {
+    fn measure(&mut self, team: &Team, speed: f64) {
         let top = self.body_force[self.top_body as usize].y;
         let bottom = -self.body_force[self.bottom_body as usize].y;
         self.ledger.work_in_j += 0.5 * (self.load_top + top) * speed * self.dt;
@@ -746,7 +921,7 @@ impl Simulation {
         let travel = self.top_displacement();
         if travel >= self.next_record {
             self.next_record += self.params.loading.record_every_m;
-            let row = self.history_row();
+            let row = self.history_row(team);
             self.load_sum_top = 0.0;
             self.load_sum_bottom = 0.0;
             self.load_samples = 0;
@@ -775,7 +950,7 @@ impl Simulation {
             - self.gauge_width0
     }
 
-    fn history_row(&self) -> HistoryRow {
+    fn history_row(&self, team: &Team) -> HistoryRow {
         let samples = self.load_samples.max(1) as f64;
         let travel = self.top_displacement();
         HistoryRow {
@@ -788,7 +963,7 @@ impl Simulation {
             load_bottom_n: self.load_sum_bottom / samples,
             broken_bonds: self.broken.total(),
             kinetic_j: self.kinetic_energy(),
-            strain_energy_j: self.strain_energy(),
+            strain_energy_j: self.stored_energy(team),
         }
     }
 
@@ -799,25 +974,22 @@ impl Simulation {
 
     /// Elastic energy stored in links and contacts (J).
     pub fn strain_energy(&self) -> f64 {
+        self.stored_energy(&Team::solo())
+    }
+
+    /// [`Self::strain_energy`], summed over chunks of [`CHUNK`] pairs in chunk order.
+    fn stored_energy(&self, team: &Team) -> f64 {
         let laws = &self.laws;
-        let links: Vec<f64> = self
-            .links
-            .par_chunks(CHUNK)
-            .map(|c| {
-                c.iter()
-                    .map(|l| l.stored_energy(&laws.link[l.kind as usize]))
-                    .sum()
-            })
-            .collect();
-        let contacts: Vec<f64> = self
-            .contacts
-            .par_chunks(CHUNK)
-            .map(|c| {
-                c.iter()
-                    .map(|x| x.stored_energy(&laws.contact[x.law as usize]))
-                    .sum()
-            })
-            .collect();
+        let links = team.map(self.links.chunks(CHUNK).collect(), |c| {
+            c.iter()
+                .map(|l| l.stored_energy(&laws.link[l.kind as usize]))
+                .sum::<f64>()
+        });
+        let contacts = team.map(self.contacts.chunks(CHUNK).collect(), |c| {
+            c.iter()
+                .map(|x| x.stored_energy(&laws.contact[x.law as usize]))
+                .sum::<f64>()
+        });
         links.iter().chain(&contacts).sum()
     }
 
@@ -1178,4 +1350,52 @@ fn stable_time_step(
         dt = dt.min((disc_mass[i] / k).sqrt());
     }
     params.numerics.time_step_safety * dt
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    fn smoke() -> Simulation {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml");
+        let config = Config::load(&path).unwrap();
+        Simulation::new(&config.to_params(), config.seed).unwrap()
+    }
+
+    #[test]
+    fn a_built_specimen_is_consistent_and_broken_member_lists_are_named() {
+        let sim = smoke();
+        assert_eq!(sim.check_consistency(), Ok(()));
+
+        let clump = (0..sim.bodies.len())
+            .find(|&b| sim.member_start[b + 1] - sim.member_start[b] > 1)
+            .expect("the smoke specimen has a clump");
+        let mut twice = sim.clone();
+        let first = twice.member_start[clump] as usize;
+        twice.members[first + 1] = twice.members[first];
+        let problem = twice.check_consistency().unwrap_err();
+        assert!(
+            problem.contains(&format!("body {clump} lists disc")),
+            "{problem}"
+        );
+
+        let mut short = sim.clone();
+        short.spins.pop();
+        assert!(short.check_consistency().unwrap_err().contains("spins"));
+
+        let mut bad_law = sim;
+        bad_law.contacts[0].law = 6;
+        assert!(bad_law.check_consistency().is_err());
+    }
+
+    #[test]
+    fn discs_placed_by_the_force_gather_match_a_serial_placement() {
+        let mut sim = smoke();
+        sim.advance(300);
+        let mut serial = DiscKinematics::default();
+        let due = sim.place_discs(&mut serial);
+        assert_eq!(serial, sim.next);
+        assert_eq!(due, sim.rebuild_due);
+    }
 }

@@ -1,0 +1,442 @@
+//! A team of threads that stays together for a batch of steps.
+//!
+//! A step has three parallel passes of some tens of microseconds each on the default
+//! specimen. Run as rayon fork–joins, the thread that finishes its share first soon goes to
+//! sleep, and waking it again costs about as much as a pass on a virtual machine. A team
+//! instead keeps its helpers (other threads of the current rayon pool) spinning between
+//! passes, for as long as [`Team::with_pool_threads`] runs.
+//!
+//! A pass is a [`Team::map`] over a list of work items. Each member of the team owns an equal
+//! run of the items and takes them from the front; a member that has run out takes the
+//! others' items from the back, so no member waits while work is left and the members touch
+//! each other's counters only near the end of a pass. The item, not the thread, decides what
+//! is computed, and the results come back in item order: an answer never depends on how many
+//! threads took part. The lead takes items too, so a pass finishes even if a helper never
+//! turns up.
+
+use std::any::Any;
+use std::cell::UnsafeCell;
+use std::marker::PhantomData;
+use std::panic::{self, AssertUnwindSafe};
+use std::ptr::NonNull;
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::time::{Duration, Instant};
+
+/// Busy-wait rounds before a waiting thread starts to yield its core.
+const SPINS_BEFORE_YIELD: u32 = 1 << 12;
+/// A helper that has found no work for this long leaves the team: the lead is busy with
+/// serial work, or other programs want the cores.
+const IDLE_LIMIT: Duration = Duration::from_millis(20);
+/// Lowest bit of [`Shared::state`]: the present pass still takes helpers.
+const OPEN: u64 = 1;
+
+/// The threads that run the passes of a batch of steps; see the module documentation.
+pub struct Team {
+    /// `None` for a team of one, which runs every pass as a plain loop.
+    shared: Option<Arc<Shared>>,
+}
+
+impl Team {
+    /// A team of the calling thread alone.
+    pub fn solo() -> Self {
+        Team { shared: None }
+    }
+
+    /// Runs `body` on the calling thread with a team of every thread of the current rayon
+    /// pool: the caller leads, and one helper per further pool thread is spawned into the
+    /// pool. The helpers leave when `body` returns (or unwinds).
+    pub fn with_pool_threads<R>(body: impl FnOnce(&Team) -> R) -> R {
+        let helpers = rayon::current_num_threads().saturating_sub(1);
+        if helpers == 0 {
+            return body(&Team::solo());
+        }
+        let shared = Arc::new(Shared::new(1 + helpers));
+        for member in 1..=helpers {
+            let shared = Arc::clone(&shared);
+            rayon::spawn(move || shared.help(member));
+        }
+        let team = Team {
+            shared: Some(shared),
+        };
+        body(&team)
+    }
+
+    /// `f` applied to every item, spread over the team; the results in item order.
+    ///
+    /// `f` must not itself use rayon: a helper waiting for the next pass would sit on a
+    /// rayon thread that a nested fork–join could be waiting for.
+    pub fn map<T: Send, R: Send>(&self, items: Vec<T>, f: impl Fn(T) -> R + Sync) -> Vec<R> {
+        let shared = match &self.shared {
+            Some(shared) if items.len() > 1 && items.len() <= u32::MAX as usize => shared,
+            _ => return items.into_iter().map(f).collect(),
+        };
+        let len = items.len();
+        let inputs: Vec<Slot<T>> = items.into_iter().map(Slot::full).collect();
+        let outputs: Vec<Slot<R>> = (0..len).map(|_| Slot::empty()).collect();
+        let run = |k: usize| {
+            // SAFETY: item `k` of this pass is taken and stored by one thread only.
+            let item = unsafe { inputs[k].take() };
+            match panic::catch_unwind(AssertUnwindSafe(|| f(item))) {
+                // SAFETY: as above.
+                Ok(result) => unsafe { outputs[k].put(result) },
+                Err(payload) => {
+                    lock(&shared.panic).get_or_insert(payload);
+                }
+            }
+        };
+        shared.run_pass(&run, len);
+        if let Some(payload) = lock(&shared.panic).take() {
+            panic::resume_unwind(payload);
+        }
+        outputs
+            .into_iter()
+            .map(|slot| {
+                slot.into_inner()
+                    .expect("a finished item stores its result")
+            })
+            .collect()
+    }
+}
+
+impl Drop for Team {
+    fn drop(&mut self) {
+        if let Some(shared) = &self.shared {
+            shared.closed.store(true, Ordering::Release);
+        }
+    }
+}
+
+/// What the lead (member 0) and the helpers share.
+struct Shared {
+    /// The present pass's number, shifted left by one, with [`OPEN`] while helpers may join.
+    state: AtomicU64,
+    /// Per member, the items it still owns: front in the low half, end in the high half.
+    runs: Vec<Padded<AtomicU64>>,
+    /// Per member, the pass it is working in (0: none); the lead's entry is unused.
+    inside: Vec<Padded<AtomicU64>>,
+    /// Items of the present pass that have finished.
+    done: Padded<AtomicUsize>,
+    /// The present pass; written only while no helper is inside one.
+    pass: Mutex<Pass>,
+    closed: AtomicBool,
+    /// The first panic of an item, raised again on the lead thread.
+    panic: Mutex<Option<Box<dyn Any + Send>>>,
+}
+
+/// One cache line (or two) of its own, so that members do not slow each other down.
+#[repr(align(128))]
+struct Padded<T>(T);
+
+impl<T> std::ops::Deref for Padded<T> {
+    type Target = T;
+    fn deref(&self) -> &T {
+        &self.0
+    }
+}
+
+/// One published pass: its number and the function that runs an item.
+#[derive(Clone, Copy, Default)]
+struct Pass {
+    epoch: u64,
+    run: Option<NonNull<dyn Fn(usize) + Sync>>,
+}
+
+// SAFETY: `run` points to a `Sync` closure, called only by a member inside the pass, which
+// the lead keeps alive until every member has left it (see `Shared::run_pass`).
+unsafe impl Send for Pass {}
+
+impl Shared {
+    fn new(members: usize) -> Self {
+        Shared {
+            state: AtomicU64::new(0),
+            runs: (0..members).map(|_| Padded(AtomicU64::new(0))).collect(),
+            inside: (0..members).map(|_| Padded(AtomicU64::new(0))).collect(),
+            done: Padded(AtomicUsize::new(0)),
+            pass: Mutex::new(Pass::default()),
+            closed: AtomicBool::new(false),
+            panic: Mutex::new(None),
+        }
+    }
+
+    /// Runs `run` for items `0..len` with whichever helpers join, and returns once every item
+    /// has run and no helper is still inside the pass.
+    fn run_pass(&self, run: &(dyn Fn(usize) + Sync + '_), len: usize) {
+        let run: NonNull<dyn Fn(usize) + Sync + '_> = NonNull::from(run);
+        // SAFETY: only the lifetime bound is erased. Helpers call `run` only while inside
+        // this pass, and this function does not return before they have all left it.
+        let run: NonNull<dyn Fn(usize) + Sync + 'static> = unsafe { std::mem::transmute(run) };
+        let epoch = {
+            let mut pass = lock(&self.pass);
+            let epoch = pass.epoch + 1;
+            *pass = Pass {
+                epoch,
+                run: Some(run),
+            };
+            epoch
+        };
+        let members = self.runs.len();
+        for (m, owned) in self.runs.iter().enumerate() {
+            let (front, end) = (m * len / members, (m + 1) * len / members);
+            owned.store(front as u64 | (end as u64) << 32, Ordering::Relaxed);
+        }
+        self.done.store(0, Ordering::Relaxed);
+        self.state.store(epoch << 1 | OPEN, Ordering::SeqCst);
+
+        let finished = self.take_and_run(0, run);
+        self.done.fetch_add(finished, Ordering::AcqRel);
+        wait_until(|| self.done.load(Ordering::Acquire) == len);
+        // Close the pass, then wait for the helpers inside it. A helper announces itself
+        // before it checks that the pass is open, and this thread closes the pass before it
+        // looks at the announcements, so (all four accesses being SeqCst) no helper can be
+        // inside unseen.
+        self.state.store(epoch << 1, Ordering::SeqCst);
+        for inside in &self.inside[1..] {
+            wait_until(|| inside.load(Ordering::SeqCst) != epoch);
+        }
+    }
+
+    /// Runs items of the present pass until none is left: first member `me`'s own, from the
+    /// front, then the others', from the back. Returns how many it ran.
+    fn take_and_run(&self, me: usize, run: NonNull<dyn Fn(usize) + Sync>) -> usize {
+        // SAFETY: the caller is inside the pass, which keeps `run` alive (see `run_pass`).
+        let run = unsafe { run.as_ref() };
+        let mut finished = 0;
+        while let Some(k) = take(&self.runs[me], Side::Front) {
+            run(k);
+            finished += 1;
+        }
+        let members = self.runs.len();
+        for other in (1..members).map(|d| (me + d) % members) {
+            while let Some(k) = take(&self.runs[other], Side::Back) {
+                run(k);
+                finished += 1;
+            }
+        }
+        finished
+    }
+
+    /// A helper's life: wait for a pass, run what it can take of it, wait for the next.
+    fn help(&self, me: usize) {
+        let mut seen = 0;
+        let mut spins = 0u32;
+        let mut idle_since = None;
+        loop {
+            if self.closed.load(Ordering::Acquire) {
+                return;
+            }
+            let state = self.state.load(Ordering::SeqCst);
+            let epoch = state >> 1;
+            if state & OPEN != 0 && epoch != seen {
+                seen = epoch;
+                self.inside[me].store(epoch, Ordering::SeqCst);
+                if self.state.load(Ordering::SeqCst) == state {
+                    let pass = *lock(&self.pass);
+                    if let Some(run) = pass.run {
+                        let finished = self.take_and_run(me, run);
+                        self.done.fetch_add(finished, Ordering::AcqRel);
+                    }
+                }
+                self.inside[me].store(0, Ordering::SeqCst);
+                spins = 0;
+                idle_since = None;
+                continue;
+            }
+            spins = spins.saturating_add(1);
+            if spins < SPINS_BEFORE_YIELD {
+                std::hint::spin_loop();
+            } else {
+                let since = *idle_since.get_or_insert_with(Instant::now);
+                if since.elapsed() > IDLE_LIMIT {
+                    return;
+                }
+                std::thread::yield_now();
+            }
+        }
+    }
+}
+
+/// Which end of a member's run of items to take from.
+#[derive(Clone, Copy)]
+enum Side {
+    Front,
+    Back,
+}
+
+/// Takes one item from a run of items `front..end` packed as `front | end << 32`.
+fn take(owned: &AtomicU64, side: Side) -> Option<usize> {
+    let mut word = owned.load(Ordering::Acquire);
+    loop {
+        let (front, end) = (word & 0xffff_ffff, word >> 32);
+        if front >= end {
+            return None;
+        }
+        let (next, item) = match side {
+            Side::Front => (word + 1, front),
+            Side::Back => (word - (1 << 32), end - 1),
+        };
+        match owned.compare_exchange_weak(word, next, Ordering::AcqRel, Ordering::Acquire) {
+            Ok(_) => return Some(item as usize),
+            Err(now) => word = now,
+        }
+    }
+}
+
+/// A slice that the members of a pass write into, each at indices no other member touches
+/// during the pass.
+pub struct Scatter<'a, T> {
+    start: NonNull<T>,
+    len: usize,
+    _slice: PhantomData<&'a mut [T]>,
+}
+
+// SAFETY: writes go to indices one thread owns (the contract of `write`), so sharing the
+// pointer is sharing `&mut` access to disjoint elements.
+unsafe impl<T: Send> Sync for Scatter<'_, T> {}
+
+impl<'a, T: Copy> Scatter<'a, T> {
+    pub fn new(slice: &'a mut [T]) -> Self {
+        Scatter {
+            start: NonNull::from(&mut *slice).cast(),
+            len: slice.len(),
+            _slice: PhantomData,
+        }
+    }
+
+    /// Stores `value` at `i`.
+    ///
+    /// # Safety
+    /// No other thread may read or write element `i` while this `Scatter` exists.
+    pub unsafe fn write(&self, i: usize, value: T) {
+        assert!(i < self.len, "index {i} out of a slice of {}", self.len);
+        // SAFETY: in bounds, and exclusive by the caller's promise.
+        unsafe { self.start.as_ptr().add(i).write(value) };
+    }
+}
+
+/// Busy-waits until `ready`, yielding the core after a while.
+fn wait_until(ready: impl Fn() -> bool) {
+    let mut spins = 0u32;
+    while !ready() {
+        if spins < SPINS_BEFORE_YIELD {
+            spins += 1;
+            std::hint::spin_loop();
+        } else {
+            std::thread::yield_now();
+        }
+    }
+}
+
+fn lock<T>(mutex: &Mutex<T>) -> MutexGuard<'_, T> {
+    // The guarded data stay consistent: no code that can panic runs under these locks.
+    mutex.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// A cell handed between threads by the claim protocol: one thread at a time touches it.
+struct Slot<T>(UnsafeCell<Option<T>>);
+
+// SAFETY: the lead fills a slot before it publishes the pass, exactly one claimer takes or
+// stores it during the pass, and the lead reads it after the pass has finished.
+unsafe impl<T: Send> Sync for Slot<T> {}
+
+impl<T> Slot<T> {
+    fn full(value: T) -> Self {
+        Slot(UnsafeCell::new(Some(value)))
+    }
+
+    fn empty() -> Self {
+        Slot(UnsafeCell::new(None))
+    }
+
+    /// # Safety
+    /// No other thread may touch the slot at the same time.
+    unsafe fn take(&self) -> T {
+        unsafe { (*self.0.get()).take() }.expect("a work item is taken once")
+    }
+
+    /// # Safety
+    /// No other thread may touch the slot at the same time.
+    unsafe fn put(&self, value: T) {
+        unsafe { *self.0.get() = Some(value) };
+    }
+
+    fn into_inner(self) -> Option<T> {
+        self.0.into_inner()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pool(threads: usize) -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+    }
+
+    #[test]
+    fn map_keeps_item_order_and_runs_every_item_once() {
+        let pool = pool(3);
+        let out = pool.install(|| {
+            Team::with_pool_threads(|team| {
+                (0..200)
+                    .map(|pass| team.map((0..97).collect(), |k: u64| k * k + pass))
+                    .collect::<Vec<_>>()
+            })
+        });
+        for (pass, results) in out.iter().enumerate() {
+            let expected: Vec<u64> = (0..97).map(|k| k * k + pass as u64).collect();
+            assert_eq!(results, &expected);
+        }
+    }
+
+    #[test]
+    fn items_write_through_disjoint_borrows() {
+        let pool = pool(2);
+        let mut data = vec![0u32; 1000];
+        pool.install(|| {
+            Team::with_pool_threads(|team| {
+                for _ in 0..50 {
+                    let chunks: Vec<&mut [u32]> = data.chunks_mut(7).collect();
+                    team.map(chunks, |c| c.iter_mut().for_each(|x| *x += 1));
+                }
+            })
+        });
+        assert!(data.iter().all(|&x| x == 50));
+    }
+
+    #[test]
+    fn a_panicking_item_panics_the_lead_after_the_pass() {
+        let pool = pool(2);
+        let finished = AtomicUsize::new(0);
+        let outcome = pool.install(|| {
+            panic::catch_unwind(AssertUnwindSafe(|| {
+                Team::with_pool_threads(|team| {
+                    team.map((0..64).collect(), |k: usize| {
+                        assert_ne!(k, 40, "item 40 fails");
+                        finished.fetch_add(1, Ordering::SeqCst);
+                    })
+                })
+            }))
+        });
+        assert!(outcome.is_err());
+        assert_eq!(finished.load(Ordering::SeqCst), 63);
+    }
+
+    #[test]
+    fn a_team_without_helpers_still_finishes() {
+        // Every pool thread is busy elsewhere, so the spawned helper cannot start.
+        let pool = pool(2);
+        let (tx, rx) = std::sync::mpsc::channel::<()>();
+        pool.spawn(move || {
+            let _ = rx.recv();
+        });
+        let sum: u64 = pool.install(|| {
+            Team::with_pool_threads(|team| team.map((1..=10).collect(), |k: u64| k).iter().sum())
+        });
+        tx.send(()).unwrap();
+        assert_eq!(sum, 55);
+    }
+}
