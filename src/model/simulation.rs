@@ -127,6 +127,12 @@ pub struct Simulation {
     /// Boundaries of the body ranges the force gather hands out (see [`body_chunks`]).
     #[serde(skip)]
     body_chunks: Vec<u32>,
+    /// The order in which the pair-force pass hands out its chunks of [`CHUNK`] pairs (link
+    /// chunks numbered first, then contact chunks): by first disc, so that each thread's
+    /// share of the pass lies in one region of the specimen, the one whose bodies and discs
+    /// the same thread updates. Derived with the force slots.
+    #[serde(skip)]
+    pair_chunk_order: Vec<u32>,
     /// The discs where the bodies have drifted for the next step, placed by the force gather.
     #[serde(skip)]
     next: DiscKinematics,
@@ -191,14 +197,6 @@ enum PairChunk<'a> {
 }
 
 impl PairChunk<'_> {
-    /// First disc of the run's first pair.
-    fn first_disc(&self) -> u32 {
-        match self {
-            PairChunk::Links(links, _) => links[0].i,
-            PairChunk::Contacts(contacts, _) => contacts[0].i,
-        }
-    }
-
     /// Advances every pair of the run; returns what they dissipated.
     fn advance(self, laws: &Laws, kin: &Kinematics) -> StepDissipation {
         let mut ledger = StepDissipation::default();
@@ -455,6 +453,7 @@ impl Simulation {
             last_pair_forces: Vec::new(),
             pair_adjacency: Adjacency::default(),
             body_chunks: chunk_bounds,
+            pair_chunk_order: Vec::new(),
             next: DiscKinematics::default(),
             rebuild_due: false,
         };
@@ -769,6 +768,12 @@ impl Simulation {
         self.pair_adjacency = Adjacency::build(self.positions.len(), links.chain(contacts));
         self.last_pair_forces
             .resize(self.links.len() + self.contacts.len(), PairForce::default());
+        let link_starts = self.links.iter().step_by(CHUNK).map(|l| l.i);
+        let contact_starts = self.contacts.iter().step_by(CHUNK).map(|c| c.i);
+        let starts: Vec<u32> = link_starts.chain(contact_starts).collect();
+        let mut order: Vec<u32> = (0..starts.len() as u32).collect();
+        order.sort_by_key(|&k| starts[k as usize]);
+        self.pair_chunk_order = order;
     }
 
     /// Pair forces at the present positions, then each body's resultant and acceleration,
@@ -784,7 +789,7 @@ impl Simulation {
             dt: self.dt,
         };
         let laws = &self.laws;
-        let mut work: Vec<PairChunk> = self
+        let mut chunks: Vec<Option<PairChunk>> = self
             .links
             .chunks_mut(CHUNK)
             .zip(link_forces.chunks_mut(CHUNK))
@@ -795,11 +800,13 @@ impl Simulation {
                     .zip(contact_forces.chunks_mut(CHUNK))
                     .map(|(pairs, forces)| PairChunk::Contacts(pairs, forces)),
             )
+            .map(Some)
             .collect();
-        // Both lists are sorted by first disc: ordered by where they start, the chunks of
-        // each thread's share of the pass lie in one region of the specimen, the one whose
-        // discs and bodies the same thread updates.
-        work.sort_by_key(PairChunk::first_disc);
+        let work: Vec<PairChunk> = self
+            .pair_chunk_order
+            .iter()
+            .map(|&k| chunks[k as usize].take().expect("the chunk order is a permutation"))
+            .collect();
         let parts = team.map(work, |chunk| chunk.advance(laws, &kin));
         let mut step = StepDissipation::default();
         for p in &parts {
