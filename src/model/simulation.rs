@@ -26,7 +26,7 @@ use crate::model::measure::{
 use crate::model::neighbours::{pairs_within, Adjacency};
 use crate::model::params::{MasticSteelLaw, ModelParams, StiffnessReading};
 use crate::model::specimen::{generate, GenerationError, Specimen, SpecimenStats};
-use crate::model::team::{Scatter, Team};
+use crate::model::team::{Scatter, Split, Team};
 use crate::model::view::{Frame, Geometry, Telemetry};
 
 /// Pairs per parallel work item; fixed so that chunked sums do not depend on thread count.
@@ -133,6 +133,9 @@ pub struct Simulation {
     /// the same thread updates. Derived with the force slots.
     #[serde(skip)]
     pair_chunk_order: Vec<u32>,
+    /// How the threads divided the pair-force pass and the force gather last time.
+    #[serde(skip)]
+    splits: [Split; 2],
     /// The discs where the bodies have drifted for the next step, placed by the force gather.
     #[serde(skip)]
     next: DiscKinematics,
@@ -454,6 +457,7 @@ impl Simulation {
             pair_adjacency: Adjacency::default(),
             body_chunks: chunk_bounds,
             pair_chunk_order: Vec::new(),
+            splits: Default::default(),
             next: DiscKinematics::default(),
             rebuild_due: false,
         };
@@ -805,9 +809,14 @@ impl Simulation {
         let work: Vec<PairChunk> = self
             .pair_chunk_order
             .iter()
-            .map(|&k| chunks[k as usize].take().expect("the chunk order is a permutation"))
+            .map(|&k| {
+                chunks[k as usize]
+                    .take()
+                    .expect("the chunk order is a permutation")
+            })
             .collect();
-        let parts = team.map(work, |chunk| chunk.advance(laws, &kin));
+        let [pair_split, body_split] = &mut self.splits;
+        let parts = team.map(pair_split, work, |chunk| chunk.advance(laws, &kin));
         let mut step = StepDissipation::default();
         for p in &parts {
             step.add(p);
@@ -835,72 +844,74 @@ impl Simulation {
             .zip(split_at_bounds(&mut self.body_torque, bounds))
             .zip(&bounds[..bounds.len() - 1])
             .collect();
-        let parts_of_bodies = team.map(work, |(((bodies, forces), torques), &first)| {
-            let mut damping = 0.0;
-            let mut moved = false;
-            for (k, ((body, force_out), torque_out)) in
-                bodies.iter_mut().zip(forces).zip(torques).enumerate()
-            {
-                let b = first as usize + k;
-                let mut force = DVec2::ZERO;
-                let mut torque = 0.0;
-                let list = &members[member_start[b] as usize..member_start[b + 1] as usize];
-                for &disc in list {
-                    let mut f = DVec2::ZERO;
-                    for &e in pair_adjacency.of(disc as usize) {
-                        let pf = &pair_forces[(e >> 1) as usize];
-                        // ±1 without a branch: the pair's second disc feels −F.
-                        let sign = 1.0 - 2.0 * (e & 1) as f64;
-                        f += sign * pf.force;
-                        torque += pf.torque;
+        let parts_of_bodies =
+            team.map(body_split, work, |(((bodies, forces), torques), &first)| {
+                let mut damping = 0.0;
+                let mut moved = false;
+                for (k, ((body, force_out), torque_out)) in
+                    bodies.iter_mut().zip(forces).zip(torques).enumerate()
+                {
+                    let b = first as usize + k;
+                    let mut force = DVec2::ZERO;
+                    let mut torque = 0.0;
+                    let list = &members[member_start[b] as usize..member_start[b + 1] as usize];
+                    for &disc in list {
+                        let mut f = DVec2::ZERO;
+                        for &e in pair_adjacency.of(disc as usize) {
+                            let pf = &pair_forces[(e >> 1) as usize];
+                            // ±1 without a branch: the pair's second disc feels −F.
+                            let sign = 1.0 - 2.0 * (e & 1) as f64;
+                            f += sign * pf.force;
+                            torque += pf.torque;
+                        }
+                        if props[b].is_clump {
+                            torque += (positions[disc as usize] - body.position).perp_dot(f);
+                        }
+                        force += f;
                     }
-                    if props[b].is_clump {
-                        torque += (positions[disc as usize] - body.position).perp_dot(f);
+                    *force_out = force;
+                    *torque_out = torque;
+                    let p = &props[b];
+                    if !p.is_kinematic() {
+                        // The velocity the forces of this step saw.
+                        let (velocity, spin) = body.half_kicked(dt);
+                        if alpha > 0.0 {
+                            let damped = local_damping(force, velocity, alpha);
+                            let damped_torque = if spin == 0.0 {
+                                torque
+                            } else {
+                                torque - alpha * torque.abs() * spin.signum()
+                            };
+                            damping += ((force - damped).dot(velocity)
+                                + (torque - damped_torque) * spin)
+                                * dt;
+                            force = damped;
+                            torque = damped_torque;
+                        }
+                        body.acceleration = force * p.inv_mass;
+                        body.angular_acceleration = torque * p.inv_inertia;
+                        if kick {
+                            body.velocity = velocity + 0.5 * dt * body.acceleration;
+                            body.spin = spin + 0.5 * dt * body.angular_acceleration;
+                        }
                     }
-                    force += f;
-                }
-                *force_out = force;
-                *torque_out = torque;
-                let p = &props[b];
-                if !p.is_kinematic() {
-                    // The velocity the forces of this step saw.
+                    body.drift(dt, p.is_clump);
                     let (velocity, spin) = body.half_kicked(dt);
-                    if alpha > 0.0 {
-                        let damped = local_damping(force, velocity, alpha);
-                        let damped_torque = if spin == 0.0 {
-                            torque
-                        } else {
-                            torque - alpha * torque.abs() * spin.signum()
-                        };
-                        damping +=
-                            ((force - damped).dot(velocity) + (torque - damped_torque) * spin) * dt;
-                        force = damped;
-                        torque = damped_torque;
-                    }
-                    body.acceleration = force * p.inv_mass;
-                    body.angular_acceleration = torque * p.inv_inertia;
-                    if kick {
-                        body.velocity = velocity + 0.5 * dt * body.acceleration;
-                        body.spin = spin + 0.5 * dt * body.angular_acceleration;
+                    for &disc in list {
+                        let i = disc as usize;
+                        let (x, v, w, out_of_reach) = placement.place(body, velocity, spin, i);
+                        // SAFETY: a disc belongs to one body, and each body to one work item
+                        // (`validate` checks that `members` lists every disc once).
+                        unsafe {
+                            next_positions.write(i, x);
+                            next_velocities.write(i, v);
+                            next_spins.write(i, w);
+                        }
+                        moved |= out_of_reach;
                     }
                 }
-                body.drift(dt, p.is_clump);
-                let (velocity, spin) = body.half_kicked(dt);
-                for &disc in list {
-                    let i = disc as usize;
-                    let (x, v, w, out_of_reach) = placement.place(body, velocity, spin, i);
-                    // SAFETY: a disc belongs to one body, and each body to one work item
-                    // (`validate` checks that `members` lists every disc once).
-                    unsafe {
-                        next_positions.write(i, x);
-                        next_velocities.write(i, v);
-                        next_spins.write(i, w);
-                    }
-                    moved |= out_of_reach;
-                }
-            }
-            (damping, moved)
-        });
+                (damping, moved)
+            });
         self.rebuild_due = false;
         for (damping, moved) in parts_of_bodies {
             step.damping += damping;
@@ -987,16 +998,24 @@ impl Simulation {
     /// [`Self::strain_energy`], summed over chunks of [`CHUNK`] pairs in chunk order.
     fn stored_energy(&self, team: &Team) -> f64 {
         let laws = &self.laws;
-        let links = team.map(self.links.chunks(CHUNK).collect(), |c| {
-            c.iter()
-                .map(|l| l.stored_energy(&laws.link[l.kind as usize]))
-                .sum::<f64>()
-        });
-        let contacts = team.map(self.contacts.chunks(CHUNK).collect(), |c| {
-            c.iter()
-                .map(|x| x.stored_energy(&laws.contact[x.law as usize]))
-                .sum::<f64>()
-        });
+        let links = team.map(
+            &mut Split::default(),
+            self.links.chunks(CHUNK).collect(),
+            |c| {
+                c.iter()
+                    .map(|l| l.stored_energy(&laws.link[l.kind as usize]))
+                    .sum::<f64>()
+            },
+        );
+        let contacts = team.map(
+            &mut Split::default(),
+            self.contacts.chunks(CHUNK).collect(),
+            |c| {
+                c.iter()
+                    .map(|x| x.stored_energy(&laws.contact[x.law as usize]))
+                    .sum::<f64>()
+            },
+        );
         links.iter().chain(&contacts).sum()
     }
 

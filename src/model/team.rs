@@ -62,11 +62,19 @@ impl Team {
         body(&team)
     }
 
-    /// `f` applied to every item, spread over the team; the results in item order.
+    /// `f` applied to every item, spread over the team; the results in item order. `split`
+    /// is where this kind of pass divided its items among the members last time; it is used
+    /// again if it fits and updated to how the work came out, so that a pass repeated every
+    /// step keeps giving each thread the same items (whose data then stay in its cache).
     ///
     /// `f` must not itself use rayon: a helper waiting for the next pass would sit on a
     /// rayon thread that a nested fork–join could be waiting for.
-    pub fn map<T: Send, R: Send>(&self, items: Vec<T>, f: impl Fn(T) -> R + Sync) -> Vec<R> {
+    pub fn map<T: Send, R: Send>(
+        &self,
+        split: &mut Split,
+        items: Vec<T>,
+        f: impl Fn(T) -> R + Sync,
+    ) -> Vec<R> {
         let shared = match &self.shared {
             Some(shared) if items.len() > 1 && items.len() <= u32::MAX as usize => shared,
             _ => return items.into_iter().map(f).collect(),
@@ -85,7 +93,7 @@ impl Team {
                 }
             }
         };
-        shared.run_pass(&run, len);
+        shared.run_pass(&run, len, split);
         if let Some(payload) = lock(&shared.panic).take() {
             panic::resume_unwind(payload);
         }
@@ -107,6 +115,13 @@ impl Drop for Team {
     }
 }
 
+/// Where a repeated pass divides its items among the members of a team: member `m` starts
+/// on items `bounds[m]..bounds[m + 1]`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Split {
+    bounds: Vec<usize>,
+}
+
 /// What the lead (member 0) and the helpers share.
 struct Shared {
     /// The present pass's number, shifted left by one, with [`OPEN`] while helpers may join.
@@ -117,6 +132,8 @@ struct Shared {
     inside: Vec<Padded<AtomicU64>>,
     /// Items of the present pass that have finished.
     done: Padded<AtomicUsize>,
+    /// Per member, how many items of the present pass it ran.
+    ran: Vec<Padded<AtomicUsize>>,
     /// The present pass; written only while no helper is inside one.
     pass: Mutex<Pass>,
     closed: AtomicBool,
@@ -152,6 +169,7 @@ impl Shared {
             state: AtomicU64::new(0),
             runs: (0..members).map(|_| Padded(AtomicU64::new(0))).collect(),
             inside: (0..members).map(|_| Padded(AtomicU64::new(0))).collect(),
+            ran: (0..members).map(|_| Padded(AtomicUsize::new(0))).collect(),
             done: Padded(AtomicUsize::new(0)),
             pass: Mutex::new(Pass::default()),
             closed: AtomicBool::new(false),
@@ -159,9 +177,9 @@ impl Shared {
         }
     }
 
-    /// Runs `run` for items `0..len` with whichever helpers join, and returns once every item
-    /// has run and no helper is still inside the pass.
-    fn run_pass(&self, run: &(dyn Fn(usize) + Sync + '_), len: usize) {
+    /// Runs `run` for items `0..len` with whichever helpers join, starting from `split`, and
+    /// returns once every item has run and no helper is still inside the pass.
+    fn run_pass(&self, run: &(dyn Fn(usize) + Sync + '_), len: usize, split: &mut Split) {
         let run: NonNull<dyn Fn(usize) + Sync + '_> = NonNull::from(run);
         // SAFETY: only the lifetime bound is erased. Helpers call `run` only while inside
         // this pass, and this function does not return before they have all left it.
@@ -176,14 +194,20 @@ impl Shared {
             epoch
         };
         let members = self.runs.len();
+        let fits = split.bounds.len() == members + 1 && split.bounds.last() == Some(&len);
+        if !fits {
+            split.bounds = (0..=members).map(|m| m * len / members).collect();
+        }
         for (m, owned) in self.runs.iter().enumerate() {
-            let (front, end) = (m * len / members, (m + 1) * len / members);
+            let (front, end) = (split.bounds[m], split.bounds[m + 1]);
             owned.store(front as u64 | (end as u64) << 32, Ordering::Relaxed);
+            self.ran[m].store(0, Ordering::Relaxed);
         }
         self.done.store(0, Ordering::Relaxed);
         self.state.store(epoch << 1 | OPEN, Ordering::SeqCst);
 
         let finished = self.take_and_run(0, run);
+        self.ran[0].store(finished, Ordering::Relaxed);
         self.done.fetch_add(finished, Ordering::AcqRel);
         wait_until(|| self.done.load(Ordering::Acquire) == len);
         // Close the pass, then wait for the helpers inside it. A helper announces itself
@@ -194,21 +218,33 @@ impl Shared {
         for inside in &self.inside[1..] {
             wait_until(|| inside.load(Ordering::SeqCst) != epoch);
         }
+        // Next time, each member starts with as many items as it managed this time.
+        let mut start = 0;
+        for (m, ran) in self.ran.iter().enumerate() {
+            start += ran.load(Ordering::Relaxed);
+            split.bounds[m + 1] = start;
+        }
     }
 
-    /// Runs items of the present pass until none is left: first member `me`'s own, from the
-    /// front, then the others', from the back. Returns how many it ran.
+    /// Runs items of the present pass until none is left, and returns how many it ran:
+    /// first member `me`'s own, then the others', nearest member first. Even members work
+    /// up from the front of their run, odd ones down from the end, and a member takes the
+    /// others' items from the side that faces it. Two members thus work towards each other
+    /// and meet at one item: each runs one unbroken block of items, next to the other's.
     fn take_and_run(&self, me: usize, run: NonNull<dyn Fn(usize) + Sync>) -> usize {
         // SAFETY: the caller is inside the pass, which keeps `run` alive (see `run_pass`).
         let run = unsafe { run.as_ref() };
+        let own_side = if me % 2 == 0 { Side::Front } else { Side::Back };
         let mut finished = 0;
-        while let Some(k) = take(&self.runs[me], Side::Front) {
+        while let Some(k) = take(&self.runs[me], own_side) {
             run(k);
             finished += 1;
         }
         let members = self.runs.len();
-        for other in (1..members).map(|d| (me + d) % members) {
-            while let Some(k) = take(&self.runs[other], Side::Back) {
+        let nearest_first = (1..members).flat_map(|d| [me + d, me.wrapping_sub(d)]);
+        for other in nearest_first.filter(|&m| m < members) {
+            let side = if other > me { Side::Front } else { Side::Back };
+            while let Some(k) = take(&self.runs[other], side) {
                 run(k);
                 finished += 1;
             }
@@ -234,6 +270,7 @@ impl Shared {
                     let pass = *lock(&self.pass);
                     if let Some(run) = pass.run {
                         let finished = self.take_and_run(me, run);
+                        self.ran[me].store(finished, Ordering::Relaxed);
                         self.done.fetch_add(finished, Ordering::AcqRel);
                     }
                 }
@@ -382,7 +419,11 @@ mod tests {
         let out = pool.install(|| {
             Team::with_pool_threads(|team| {
                 (0..200)
-                    .map(|pass| team.map((0..97).collect(), |k: u64| k * k + pass))
+                    .map(|pass| {
+                        team.map(&mut Split::default(), (0..97).collect(), |k: u64| {
+                            k * k + pass
+                        })
+                    })
                     .collect::<Vec<_>>()
             })
         });
@@ -398,9 +439,10 @@ mod tests {
         let mut data = vec![0u32; 1000];
         pool.install(|| {
             Team::with_pool_threads(|team| {
+                let mut split = Split::default();
                 for _ in 0..50 {
                     let chunks: Vec<&mut [u32]> = data.chunks_mut(7).collect();
-                    team.map(chunks, |c| c.iter_mut().for_each(|x| *x += 1));
+                    team.map(&mut split, chunks, |c| c.iter_mut().for_each(|x| *x += 1));
                 }
             })
         });
@@ -414,7 +456,7 @@ mod tests {
         let outcome = pool.install(|| {
             panic::catch_unwind(AssertUnwindSafe(|| {
                 Team::with_pool_threads(|team| {
-                    team.map((0..64).collect(), |k: usize| {
+                    team.map(&mut Split::default(), (0..64).collect(), |k: usize| {
                         assert_ne!(k, 40, "item 40 fails");
                         finished.fetch_add(1, Ordering::SeqCst);
                     })
@@ -434,7 +476,11 @@ mod tests {
             let _ = rx.recv();
         });
         let sum: u64 = pool.install(|| {
-            Team::with_pool_threads(|team| team.map((1..=10).collect(), |k: u64| k).iter().sum())
+            Team::with_pool_threads(|team| {
+                team.map(&mut Split::default(), (1..=10).collect(), |k: u64| k)
+                    .iter()
+                    .sum()
+            })
         });
         tx.send(()).unwrap();
         assert_eq!(sum, 55);
