@@ -1,7 +1,7 @@
-//! Criterion benchmarks: a whole step of the smoke and the MDC-19 specimens, and the two pair
-//! kernels (links and Hertz contacts) on a loaded MDC-19 specimen.
+//! Criterion benchmarks: batches of whole steps of the smoke and the MDC-19 specimens, and
+//! the two pair kernels (links and Hertz contacts) on a loaded MDC-19 specimen.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use itsdem::config::Config;
 use itsdem::model::links::Kinematics;
 use itsdem::model::measure::StepDissipation;
@@ -15,14 +15,22 @@ fn loaded(config: &str, steps: u64) -> Simulation {
     sim
 }
 
+/// Steps per measured call: the threads form a team once per `advance` call, so a call of
+/// one step would time the team's forming rather than the step; a run makes calls of
+/// hundreds of steps.
+const STEPS_PER_CALL: u64 = 50;
+
 fn step(c: &mut Criterion) {
+    let mut group = c.benchmark_group("step");
+    group.throughput(Throughput::Elements(STEPS_PER_CALL));
     for (name, config) in [
         ("smoke", "configs/smoke.toml"),
         ("mdc19", "configs/mdc19.toml"),
     ] {
         let mut sim = loaded(config, 2000);
-        c.bench_function(&format!("step/{name}"), |b| b.iter(|| sim.advance(1)));
+        group.bench_function(name, |b| b.iter(|| sim.advance(STEPS_PER_CALL)));
     }
+    group.finish();
 }
 
 fn kernels(c: &mut Criterion) {

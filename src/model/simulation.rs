@@ -133,9 +133,8 @@ pub struct Simulation {
     /// the same thread updates. Derived with the force slots.
     #[serde(skip)]
     pair_chunk_order: Vec<u32>,
-    /// How the threads divided the pair-force pass and the force gather last time.
     #[serde(skip)]
-    splits: [Split; 2],
+    splits: PassSplits,
     /// The discs where the bodies have drifted for the next step, placed by the force gather.
     #[serde(skip)]
     next: DiscKinematics,
@@ -143,6 +142,18 @@ pub struct Simulation {
     /// was built, so that the next step starts with a rebuild.
     #[serde(skip)]
     rebuild_due: bool,
+}
+
+/// How the threads divided the pair-force pass and the force gather last time (see
+/// [`Team::map`]). That is scheduling, not run state: any two compare equal, so that runs
+/// on different thread counts compare equal when their states are.
+#[derive(Debug, Clone, Default)]
+struct PassSplits([Split; 2]);
+
+impl PartialEq for PassSplits {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 /// Positions (m), velocities (m/s) and spins (rad/s) of all discs.
@@ -457,7 +468,7 @@ impl Simulation {
             pair_adjacency: Adjacency::default(),
             body_chunks: chunk_bounds,
             pair_chunk_order: Vec::new(),
-            splits: Default::default(),
+            splits: PassSplits::default(),
             next: DiscKinematics::default(),
             rebuild_due: false,
         };
@@ -815,7 +826,7 @@ impl Simulation {
                     .expect("the chunk order is a permutation")
             })
             .collect();
-        let [pair_split, body_split] = &mut self.splits;
+        let [pair_split, body_split] = &mut self.splits.0;
         let parts = team.map(pair_split, work, |chunk| chunk.advance(laws, &kin));
         let mut step = StepDissipation::default();
         for p in &parts {

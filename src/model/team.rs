@@ -234,7 +234,11 @@ impl Shared {
     fn take_and_run(&self, me: usize, run: NonNull<dyn Fn(usize) + Sync>) -> usize {
         // SAFETY: the caller is inside the pass, which keeps `run` alive (see `run_pass`).
         let run = unsafe { run.as_ref() };
-        let own_side = if me.is_multiple_of(2) { Side::Front } else { Side::Back };
+        let own_side = if me.is_multiple_of(2) {
+            Side::Front
+        } else {
+            Side::Back
+        };
         let mut finished = 0;
         while let Some(k) = take(&self.runs[me], own_side) {
             run(k);
