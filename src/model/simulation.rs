@@ -133,6 +133,7 @@ pub struct Simulation {
     /// the same thread updates. Derived with the force slots.
     #[serde(skip)]
     pair_chunk_order: Vec<u32>,
+    /// How the threads divided the two passes last time.
     #[serde(skip)]
     splits: PassSplits,
     /// The discs where the bodies have drifted for the next step, placed by the force gather.
@@ -474,15 +475,15 @@ impl Simulation {
         };
         let mut at_rest = DiscKinematics::default();
         sim.place_discs(&mut at_rest);
+        // The force gather fills in the next places; it needs the arrays, not their values.
+        sim.next = at_rest.clone();
         (sim.positions, sim.velocities, sim.spins) =
             (at_rest.positions, at_rest.velocities, at_rest.spins);
         sim.rebuild_contacts();
-        sim.next = sim.current_discs();
         sim.evaluate_forces(&Team::solo(), false, 0.0);
         sim
     }
 
-    /// Ends the run with `max_steps` once that many steps are done.
     /// Checks what stepping relies on and a decoded snapshot could break: one entry per disc
     /// in every per-disc list, one per body in every per-body list, bodies whose member
     /// lists name every disc exactly once (under its own body), and pairs, strips and gauges
@@ -563,6 +564,7 @@ impl Simulation {
         Ok(())
     }
 
+    /// Ends the run with `max_steps` once that many steps are done.
     pub fn set_max_steps(&mut self, max_steps: Option<u64>) {
         self.max_steps = max_steps;
     }
@@ -648,8 +650,8 @@ impl Simulation {
 
     /// Runs up to `n` steps; stops early when the test ends. Returns the steps taken.
     ///
-    /// The steps run on the calling thread with a [`Team`] of the current rayon pool's
-    /// threads, which stays together for all `n` steps.
+    /// The steps run on the calling thread with a team of the current rayon pool's threads
+    /// (src/model/team.rs), which stays together for all `n` steps.
     pub fn advance(&mut self, n: u64) -> u64 {
         if self.body_chunks.is_empty() {
             // Restored from a snapshot.
@@ -720,14 +722,6 @@ impl Simulation {
             moved |= out_of_reach;
         }
         moved
-    }
-
-    fn current_discs(&self) -> DiscKinematics {
-        DiscKinematics {
-            positions: self.positions.clone(),
-            velocities: self.velocities.clone(),
-            spins: self.spins.clone(),
-        }
     }
 
     /// Rebuilds the list of candidate contacts, carrying over the history of pairs that were
@@ -912,7 +906,7 @@ impl Simulation {
                         let i = disc as usize;
                         let (x, v, w, out_of_reach) = placement.place(body, velocity, spin, i);
                         // SAFETY: a disc belongs to one body, and each body to one work item
-                        // (`validate` checks that `members` lists every disc once).
+                        // (`check_consistency` makes sure `members` lists every disc once).
                         unsafe {
                             next_positions.write(i, x);
                             next_velocities.write(i, v);

@@ -1,18 +1,19 @@
 //! A team of threads that stays together for a batch of steps.
 //!
-//! A step has three parallel passes of some tens of microseconds each on the default
+//! A step has two parallel passes of some tens of microseconds each on the default
 //! specimen. Run as rayon fork–joins, the thread that finishes its share first soon goes to
 //! sleep, and waking it again costs about as much as a pass on a virtual machine. A team
 //! instead keeps its helpers (other threads of the current rayon pool) spinning between
 //! passes, for as long as [`Team::with_pool_threads`] runs.
 //!
-//! A pass is a [`Team::map`] over a list of work items. Each member of the team owns an equal
-//! run of the items and takes them from the front; a member that has run out takes the
-//! others' items from the back, so no member waits while work is left and the members touch
-//! each other's counters only near the end of a pass. The item, not the thread, decides what
-//! is computed, and the results come back in item order: an answer never depends on how many
-//! threads took part. The lead takes items too, so a pass finishes even if a helper never
-//! turns up.
+//! A pass is a [`Team::map`] over a list of work items. Each member of the team starts on a
+//! run of the items of its own and, once that is done, takes what is left of the others'
+//! runs (see `Shared::take_and_run`), so no member waits while work is left, and the
+//! members touch each other's counters only near the end of a pass. Where a repeated pass
+//! divides its items is remembered (a [`Split`]), so each thread keeps working on the same
+//! region of the specimen. The item, not the thread, decides what is computed, and the
+//! results come back in item order: an answer never depends on how many threads took part.
+//! The lead takes items too, so a pass finishes even if a helper never turns up.
 
 use std::any::Any;
 use std::cell::UnsafeCell;
