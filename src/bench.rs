@@ -26,8 +26,10 @@ pub struct BenchArgs {
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
-    /// Also run the same number of steps on one thread, in batches alternating with the
-    /// threaded ones so that both meet the same machine load, and report the speed-up.
+    /// Also run the same number of steps on one thread, and as independent one-thread runs
+    /// side by side (one per thread), in batches alternating with the threaded ones so that
+    /// all meet the same machine load, and report the speed-ups. The memory per disc is then
+    /// taken before the side-by-side copies exist.
     #[arg(long)]
     pub speedup: bool,
 }
@@ -47,6 +49,11 @@ pub struct BenchReport {
     /// One-thread time over threaded time for the same steps (with --speedup).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub speedup_vs_one_thread: Option<f64>,
+    /// Throughput of independent one-thread runs side by side, one per thread, over that of
+    /// one run alone (with --speedup): what the machine itself gives for its further cores
+    /// at that moment, the ceiling for `speedup_vs_one_thread`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub independent_runs_speedup: Option<f64>,
 }
 
 /// Batches each pool runs in turn under --speedup.
@@ -72,13 +79,22 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     // Warm-up: load the specimen so that every contact law is active.
     let warm_up = (args.steps / 4).max(200);
     sim.advance(warm_up);
-    let (done, seconds, one_thread_seconds) = if args.speedup {
-        let single = rayon::ThreadPoolBuilder::new()
+    let threads = rayon::current_num_threads();
+    let one_thread = || {
+        rayon::ThreadPoolBuilder::new()
             .num_threads(1)
             .build()
-            .context("cannot start a one-thread pool")?;
+            .context("cannot start a one-thread pool")
+    };
+    let (done, seconds, speedups, after) = if args.speedup {
+        let after = peak_rss_bytes().unwrap_or(0);
+        let single = one_thread()?;
+        let side_pools = (0..threads)
+            .map(|_| one_thread())
+            .collect::<Result<Vec<_>>>()?;
+        let mut copies = vec![sim.clone(); threads];
         let batch = args.steps.div_ceil(SPEEDUP_BATCHES);
-        let (mut done, mut threaded, mut one) = (0, 0.0, 0.0);
+        let (mut done, mut threaded, mut one, mut side_by_side) = (0, 0.0, 0.0, 0.0);
         for _ in 0..SPEEDUP_BATCHES {
             let start = Instant::now();
             done += sim.advance(batch);
@@ -86,27 +102,36 @@ pub fn bench(args: BenchArgs) -> Result<()> {
             let start = Instant::now();
             single.install(|| sim.advance(batch));
             one += start.elapsed().as_secs_f64();
+            let start = Instant::now();
+            std::thread::scope(|scope| {
+                for (copy, pool) in copies.iter_mut().zip(&side_pools) {
+                    scope.spawn(move || pool.install(|| copy.advance(batch)));
+                }
+            });
+            side_by_side += start.elapsed().as_secs_f64();
         }
-        (done, threaded, Some(one))
+        let speedups = (one / threaded, threads as f64 * one / side_by_side);
+        (done, threaded, Some(speedups), after)
     } else {
         let start = Instant::now();
         let done = sim.advance(args.steps);
-        (done, start.elapsed().as_secs_f64(), None)
+        let seconds = start.elapsed().as_secs_f64();
+        (done, seconds, None, peak_rss_bytes().unwrap_or(0))
     };
-    let after = peak_rss_bytes().unwrap_or(0);
     let discs = sim.disc_count();
     let report = BenchReport {
         config: args.config.display().to_string(),
         discs,
         bonds: sim.links().len(),
-        threads: rayon::current_num_threads(),
+        threads,
         steps: done,
         seconds,
         steps_per_s: done as f64 / seconds,
         disc_steps_per_s: (discs as u64 * done) as f64 / seconds,
         ns_per_disc_step: seconds * 1e9 / (discs as u64 * done) as f64,
         bytes_per_disc: after.saturating_sub(before) as f64 / discs as f64,
-        speedup_vs_one_thread: one_thread_seconds.map(|one| one / seconds),
+        speedup_vs_one_thread: speedups.map(|(threaded, _)| threaded),
+        independent_runs_speedup: speedups.map(|(_, side_by_side)| side_by_side),
     };
     if args.json {
         say!("{}", serde_json::to_string(&report)?);
@@ -122,8 +147,11 @@ pub fn bench(args: BenchArgs) -> Result<()> {
             report.ns_per_disc_step,
             report.bytes_per_disc
         );
-        if let Some(speedup) = report.speedup_vs_one_thread {
-            say!("speed-up over one thread (alternating batches): {speedup:.2}x");
+        if let Some((threaded, side_by_side)) = speedups {
+            say!("speed-up over one thread (alternating batches): {threaded:.2}x");
+            say!(
+                "{threads} independent one-thread runs side by side: {side_by_side:.2}x the throughput of one"
+            );
         }
     }
     Ok(())
