@@ -9,8 +9,15 @@
 //! [`ServerMessage::Error`] before any hello. After [`ClientMessage::Subscribe`] the client
 //! may still send requests: their answers come between the [`ServerMessage::Telemetry`]
 //! updates, and a last update with the final state comes when the run ends.
+//!
+//! [`Connection`] is the one implementation of either end: the daemon, `itsdem attach` and
+//! the other commands all send and receive through it.
 
+use futures::{SinkExt, StreamExt};
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
+use tokio::net::UnixStream;
+use tokio_util::codec::{Framed, LengthDelimitedCodec};
 
 use crate::model::links::BondStatus;
 use crate::model::material::Material;
@@ -145,10 +152,59 @@ pub fn decode<T: for<'de> Deserialize<'de>>(bytes: &[u8]) -> Result<T, String> {
 }
 
 /// The length-delimited codec both sides use.
-pub fn codec() -> tokio_util::codec::LengthDelimitedCodec {
-    tokio_util::codec::LengthDelimitedCodec::builder()
+fn codec() -> LengthDelimitedCodec {
+    LengthDelimitedCodec::builder()
         .max_frame_length(MAX_FRAME_BYTES)
         .new_codec()
+}
+
+/// Why a message could not be sent or received.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkError {
+    #[error("cannot encode a message: {0}")]
+    Encode(#[from] bincode::error::EncodeError),
+    /// The socket failed, or a frame broke the framing (too long, cut off).
+    #[error("{0}")]
+    Frame(#[from] std::io::Error),
+    /// A whole frame arrived that is not a message (see [`decode`]).
+    #[error("{0}")]
+    Malformed(String),
+}
+
+/// One end of a control connection, daemon's or client's: sends this side's messages and
+/// receives the other side's, one message per frame.
+pub struct Connection {
+    frames: Framed<UnixStream, LengthDelimitedCodec>,
+}
+
+impl Connection {
+    pub fn new(stream: UnixStream) -> Self {
+        Connection {
+            frames: Framed::new(stream, codec()),
+        }
+    }
+
+    pub async fn send<T: Serialize>(&mut self, message: &T) -> Result<(), LinkError> {
+        let bytes = encode(message)?;
+        self.frames.send(bytes::Bytes::from(bytes)).await?;
+        Ok(())
+    }
+
+    /// The next message; `None` once the peer has closed the connection. Safe to cancel (as
+    /// a `select!` branch): a frame read in part stays buffered for the next call.
+    pub async fn receive<T: DeserializeOwned>(&mut self) -> Option<Result<T, LinkError>> {
+        let frame = self.frames.next().await?;
+        Some(match frame {
+            Ok(bytes) => decode(&bytes).map_err(LinkError::Malformed),
+            Err(e) => Err(LinkError::Frame(e)),
+        })
+    }
+
+    /// Flushes what was sent and closes the sending half.
+    pub async fn close(&mut self) -> Result<(), LinkError> {
+        SinkExt::<bytes::Bytes>::close(&mut self.frames).await?;
+        Ok(())
+    }
 }
 
 impl CrackMap {

@@ -805,7 +805,8 @@ mod client {
     /// Accepts one client and answers its hello as a daemon of `protocol` would.
     async fn accept(listener: &UnixListener, protocol: u32) -> Server {
         let (stream, _) = listener.accept().await.unwrap();
-        let mut server = Framed::new(stream, protocol::codec());
+        // The framing written out independently: 4-byte big-endian length, then the payload.
+        let mut server = Framed::new(stream, LengthDelimitedCodec::new());
         let ClientMessage::Hello {
             protocol: theirs, ..
         } = read(&mut server).await

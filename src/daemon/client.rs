@@ -6,21 +6,21 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
-use futures::{SinkExt, StreamExt};
 use serde::Serialize;
 use tokio::net::UnixStream;
-use tokio_util::codec::{Framed, LengthDelimitedCodec};
 
 use crate::daemon::checkpoint;
 use crate::daemon::runfolder::{age_s, root, RunFolder};
-use crate::protocol::{self, ClientMessage, RunState, RunStatus, ServerMessage, PROTOCOL_VERSION};
+use crate::protocol::{
+    ClientMessage, Connection, LinkError, RunState, RunStatus, ServerMessage, PROTOCOL_VERSION,
+};
 
 /// How long a client waits for the daemon to answer.
 const ANSWER_TIMEOUT: Duration = Duration::from_secs(30);
 
 /// A connection to a run's daemon, past the hello exchange.
 pub struct Client {
-    conn: Framed<UnixStream, LengthDelimitedCodec>,
+    conn: Connection,
     /// The run's name as the daemon gives it.
     pub run: String,
     /// The daemon's program version.
@@ -39,7 +39,7 @@ impl Client {
             )
         })?;
         let mut client = Client {
-            conn: Framed::new(stream, protocol::codec()),
+            conn: Connection::new(stream),
             run: folder.name.clone(),
             version: String::new(),
         };
@@ -71,21 +71,19 @@ impl Client {
     }
 
     pub async fn send(&mut self, message: &ClientMessage) -> Result<()> {
-        let bytes = protocol::encode(message)?;
         self.conn
-            .send(bytes::Bytes::from(bytes))
+            .send(message)
             .await
             .context("cannot send to the daemon")
     }
 
     /// The next message from the daemon; None when it closed the connection.
     pub async fn receive(&mut self) -> Result<Option<ServerMessage>> {
-        match self.conn.next().await {
+        match self.conn.receive().await {
             None => Ok(None),
-            Some(frame) => {
-                let bytes = frame.context("bad frame from the daemon")?;
-                Ok(Some(protocol::decode(&bytes).map_err(anyhow::Error::msg)?))
-            }
+            Some(Ok(message)) => Ok(Some(message)),
+            Some(Err(e @ LinkError::Malformed(_))) => Err(e.into()),
+            Some(Err(e)) => Err(anyhow::Error::new(e).context("bad frame from the daemon")),
         }
     }
 

@@ -9,16 +9,16 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
-use futures::{SinkExt, StreamExt};
 use tokio::net::{UnixListener, UnixStream};
 use tokio::sync::{oneshot, watch};
-use tokio_util::codec::{Framed, LengthDelimitedCodec};
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 
 use crate::daemon::runfolder::prepare_socket_dir;
 use crate::daemon::runner::{Command, Live, SharedHistory};
-use crate::protocol::{self, ClientMessage, ServerMessage, PROTOCOL_VERSION};
+use crate::protocol::{
+    self, ClientMessage, Connection, LinkError, ServerMessage, PROTOCOL_VERSION,
+};
 
 /// A client that does not take a frame within this time is dropped.
 const SEND_TIMEOUT: Duration = Duration::from_secs(10);
@@ -36,8 +36,6 @@ pub struct Shared {
     /// Cancelled when the run ends: clients get their last answers and are closed.
     pub ending: CancellationToken,
 }
-
-type Connection = Framed<UnixStream, LengthDelimitedCodec>;
 
 /// Binds the control socket at `path`, mode 0600. Whatever socket is already there is stale
 /// (the caller holds the run's lock) and is replaced; a file that is not a socket is an error.
@@ -89,8 +87,7 @@ pub fn uid_allowed(peer: u32, own: u32) -> bool {
 }
 
 async fn send(conn: &mut Connection, message: &ServerMessage) -> Result<()> {
-    let bytes = protocol::encode(message)?;
-    tokio::time::timeout(SEND_TIMEOUT, conn.send(bytes::Bytes::from(bytes)))
+    tokio::time::timeout(SEND_TIMEOUT, conn.send(message))
         .await
         .context("client does not read")??;
     Ok(())
@@ -100,15 +97,15 @@ async fn send(conn: &mut Connection, message: &ServerMessage) -> Result<()> {
 async fn refuse(conn: &mut Connection, message: String) -> Result<()> {
     tracing::warn!("refusing a client: {message}");
     send(conn, &ServerMessage::Error { message }).await?;
-    let _ = tokio::time::timeout(SEND_TIMEOUT, SinkExt::<bytes::Bytes>::close(conn)).await;
+    let _ = tokio::time::timeout(SEND_TIMEOUT, conn.close()).await;
     Ok(())
 }
 
 /// The next request: None when the client closed, Err with the reason for a bad frame.
 async fn next_request(conn: &mut Connection) -> Option<Result<ClientMessage, String>> {
-    let frame = conn.next().await?;
-    Some(match frame {
-        Ok(bytes) => protocol::decode(&bytes),
+    Some(match conn.receive().await? {
+        Ok(message) => Ok(message),
+        Err(LinkError::Malformed(e)) => Err(e),
         Err(e) => Err(format!("bad frame: {e}")),
     })
 }
@@ -117,7 +114,7 @@ async fn client(stream: UnixStream, shared: &Shared) -> Result<()> {
     let peer = stream.peer_cred()?.uid();
     // SAFETY: geteuid has no preconditions and cannot fail.
     let own = unsafe { libc::geteuid() };
-    let mut conn = Framed::new(stream, protocol::codec());
+    let mut conn = Connection::new(stream);
     if !uid_allowed(peer, own) {
         return refuse(
             &mut conn,

@@ -6,12 +6,10 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use futures::{SinkExt, StreamExt};
 use tokio::net::UnixStream;
 use tokio::sync::mpsc;
-use tokio_util::codec::{Framed, LengthDelimitedCodec};
 
-use crate::protocol::{self, ClientMessage, ServerMessage, PROTOCOL_VERSION};
+use crate::protocol::{ClientMessage, Connection, LinkError, ServerMessage, PROTOCOL_VERSION};
 
 /// What the connection reports to the screen.
 #[derive(Debug, Clone, PartialEq)]
@@ -56,8 +54,6 @@ impl Default for ClientOptions {
         }
     }
 }
-
-type Connection = Framed<UnixStream, LengthDelimitedCodec>;
 
 enum Failure {
     /// Worth trying again later.
@@ -132,16 +128,16 @@ async fn wait_while_draining(
 }
 
 async fn send(connection: &mut Connection, message: &ClientMessage) -> Result<(), String> {
-    let bytes = protocol::encode(message).map_err(|e| format!("cannot encode a request: {e}"))?;
-    connection
-        .send(bytes::Bytes::from(bytes))
-        .await
-        .map_err(|e| format!("connection lost: {e}"))
+    connection.send(message).await.map_err(|e| match e {
+        LinkError::Encode(e) => format!("cannot encode a request: {e}"),
+        e => format!("connection lost: {e}"),
+    })
 }
 
 async fn receive(connection: &mut Connection) -> Result<ServerMessage, String> {
-    match connection.next().await {
-        Some(Ok(frame)) => protocol::decode(&frame).map_err(|e| format!("daemon sent {e}")),
+    match connection.receive().await {
+        Some(Ok(message)) => Ok(message),
+        Some(Err(LinkError::Malformed(e))) => Err(format!("daemon sent {e}")),
         Some(Err(e)) => Err(format!("connection lost: {e}")),
         None => Err("the daemon closed the connection".to_string()),
     }
@@ -160,7 +156,7 @@ async fn connect(
             _ => format!("cannot connect to {}: {e}", path.display()),
         })
     })?;
-    let mut connection = Framed::new(stream, protocol::codec());
+    let mut connection = Connection::new(stream);
     let hello = ClientMessage::Hello {
         protocol: PROTOCOL_VERSION,
         client: options.client_name.clone(),
