@@ -120,7 +120,7 @@ pub struct Simulation {
     /// The last forces of the links, then of the contacts, one slot per pair.
     #[serde(skip)]
     last_pair_forces: Vec<PairForce>,
-    /// Each disc's slots in `pair_forces`, its links first (see [`Adjacency`]); derived from
+    /// Each disc's slots in `last_pair_forces`, its links first (see [`Adjacency`]); derived from
     /// the links and contacts, rebuilt with the contact list.
     #[serde(skip)]
     pair_adjacency: Adjacency,

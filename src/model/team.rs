@@ -260,7 +260,7 @@ impl Shared {
     /// A helper's life: wait for a pass, run what it can take of it, wait for the next.
     fn help(&self, me: usize) {
         let mut seen = 0;
-        let mut spins = 0u32;
+        let mut backoff = Backoff::default();
         let mut idle_since = None;
         loop {
             if self.closed.load(Ordering::Acquire) {
@@ -280,20 +280,17 @@ impl Shared {
                     }
                 }
                 self.inside[me].store(0, Ordering::SeqCst);
-                spins = 0;
+                backoff = Backoff::default();
                 idle_since = None;
                 continue;
             }
-            spins = spins.saturating_add(1);
-            if spins < SPINS_BEFORE_YIELD {
-                std::hint::spin_loop();
-            } else {
+            if backoff.is_yielding() {
                 let since = *idle_since.get_or_insert_with(Instant::now);
                 if since.elapsed() > IDLE_LIMIT {
                     return;
                 }
-                std::thread::yield_now();
             }
+            backoff.wait();
         }
     }
 }
@@ -358,13 +355,31 @@ impl<'a, T: Copy> Scatter<'a, T> {
 
 /// Busy-waits until `ready`, yielding the core after a while.
 fn wait_until(ready: impl Fn() -> bool) {
-    let mut spins = 0u32;
+    let mut backoff = Backoff::default();
     while !ready() {
-        if spins < SPINS_BEFORE_YIELD {
-            spins += 1;
-            std::hint::spin_loop();
-        } else {
+        backoff.wait();
+    }
+}
+
+/// How a thread waits for another: busy for [`SPINS_BEFORE_YIELD`] rounds, then yielding
+/// its core at each round.
+#[derive(Default)]
+struct Backoff {
+    spins: u32,
+}
+
+impl Backoff {
+    fn is_yielding(&self) -> bool {
+        self.spins >= SPINS_BEFORE_YIELD
+    }
+
+    /// One round of waiting.
+    fn wait(&mut self) {
+        if self.is_yielding() {
             std::thread::yield_now();
+        } else {
+            self.spins += 1;
+            std::hint::spin_loop();
         }
     }
 }
