@@ -80,18 +80,18 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     let warm_up = (args.steps / 4).max(200);
     sim.advance(warm_up);
     let threads = rayon::current_num_threads();
-    let one_thread = || {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .context("cannot start a one-thread pool")
-    };
     let (done, seconds, speedups, after) = if args.speedup {
         let after = peak_rss_bytes().unwrap_or(0);
-        let single = one_thread()?;
+        // One one-thread pool per side-by-side copy; the first also times the run alone.
         let side_pools = (0..threads)
-            .map(|_| one_thread())
+            .map(|_| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(1)
+                    .build()
+                    .context("cannot start a one-thread pool")
+            })
             .collect::<Result<Vec<_>>>()?;
+        let single = &side_pools[0];
         let mut copies = vec![sim.clone(); threads];
         let batch = args.steps.div_ceil(SPEEDUP_BATCHES);
         let (mut done, mut threaded, mut one, mut side_by_side) = (0, 0.0, 0.0, 0.0);
