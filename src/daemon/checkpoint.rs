@@ -370,6 +370,20 @@ mod tests {
     }
 
     #[test]
+    fn an_inconsistent_state_under_valid_checksums_is_rejected_as_corrupt() {
+        let (mut sim, hash) = smoke();
+        let clump = sim.list_a_disc_twice();
+        let bytes = encode(&sim, &hash, 0.0).unwrap();
+        match decode(Path::new("x.bin"), &bytes, &hash) {
+            Err(CheckpointError::Corrupt { reason, .. }) => assert!(
+                reason.contains(&format!("inconsistent run state: body {clump} lists disc")),
+                "{reason}"
+            ),
+            other => panic!("expected a corrupt checkpoint, got {other:?}"),
+        }
+    }
+
+    #[test]
     fn another_config_is_incompatible() {
         let (sim, hash) = smoke();
         let bytes = encode(&sim, &hash, 0.0).unwrap();

@@ -1384,6 +1384,20 @@ fn stable_time_step(
 }
 
 #[cfg(test)]
+impl Simulation {
+    /// Breaks the member list of the first clump by naming its first disc twice, as a crafted
+    /// or miswritten state could; returns that clump's body index.
+    pub(crate) fn list_a_disc_twice(&mut self) -> usize {
+        let clump = (0..self.bodies.len())
+            .find(|&b| self.member_start[b + 1] - self.member_start[b] > 1)
+            .expect("the specimen has a clump");
+        let first = self.member_start[clump] as usize;
+        self.members[first + 1] = self.members[first];
+        clump
+    }
+}
+
+#[cfg(test)]
 mod tests {
     use super::*;
     use crate::config::Config;
@@ -1399,12 +1413,8 @@ mod tests {
         let sim = smoke();
         assert_eq!(sim.check_consistency(), Ok(()));
 
-        let clump = (0..sim.bodies.len())
-            .find(|&b| sim.member_start[b + 1] - sim.member_start[b] > 1)
-            .expect("the smoke specimen has a clump");
         let mut twice = sim.clone();
-        let first = twice.member_start[clump] as usize;
-        twice.members[first + 1] = twice.members[first];
+        let clump = twice.list_a_disc_twice();
         let problem = twice.check_consistency().unwrap_err();
         assert!(
             problem.contains(&format!("body {clump} lists disc")),
