@@ -26,7 +26,7 @@ use crate::model::measure::{
 use crate::model::neighbours::{pairs_within, Adjacency};
 use crate::model::params::{MasticSteelLaw, ModelParams, StiffnessReading};
 use crate::model::specimen::{generate, GenerationError, Specimen, SpecimenStats};
-use crate::model::team::{Scatter, Split, Team};
+use crate::model::team::{Needs, Scatter, Split, Team};
 use crate::model::view::{Frame, Geometry, Telemetry};
 
 /// Pairs per parallel work item; fixed so that chunked sums do not depend on thread count.
@@ -133,6 +133,11 @@ pub struct Simulation {
     /// the same thread updates. Derived with the force slots.
     #[serde(skip)]
     pair_chunk_order: Vec<u32>,
+    /// For each body range of the force gather, the pair chunks (numbered in hand-out order)
+    /// whose forces its discs sum: what it waits for in the step's pass. Derived with the
+    /// force slots.
+    #[serde(skip)]
+    gather_needs: Needs,
     /// How the threads divided the two passes last time.
     #[serde(skip)]
     splits: PassSplits,
@@ -145,8 +150,8 @@ pub struct Simulation {
     rebuild_due: bool,
 }
 
-/// How the threads divided the pair-force pass and the force gather last time (see
-/// [`Team::map`]). That is scheduling, not run state: any two compare equal, so that runs
+/// How the threads divided the pair forces and the force gather last time (see
+/// [`Team::map_then`]). That is scheduling, not run state: any two compare equal, so that runs
 /// on different thread counts compare equal when their states are.
 #[derive(Debug, Clone, Default)]
 struct PassSplits([Split; 2]);
@@ -205,30 +210,53 @@ impl<'a> Placement<'a> {
     }
 }
 
-/// A run of pairs with their force slots: one work item of the pair-force pass.
+/// A run of pairs and the index of the first one's force slot: one work item of the
+/// pair forces.
 enum PairChunk<'a> {
-    Links(&'a mut [Link], &'a mut [PairForce]),
-    Contacts(&'a mut [Contact], &'a mut [PairForce]),
+    Links(&'a mut [Link], usize),
+    Contacts(&'a mut [Contact], usize),
 }
 
 impl PairChunk<'_> {
-    /// Advances every pair of the run; returns what they dissipated.
-    fn advance(self, laws: &Laws, kin: &Kinematics) -> StepDissipation {
+    /// Advances every pair of the run and stores its force in `forces`; returns what the
+    /// pairs dissipated.
+    ///
+    /// # Safety
+    /// No other thread may touch this run's force slots until the item has finished.
+    unsafe fn advance(
+        self,
+        laws: &Laws,
+        kin: &Kinematics,
+        forces: &Scatter<PairForce>,
+    ) -> StepDissipation {
         let mut ledger = StepDissipation::default();
         match self {
-            PairChunk::Links(links, forces) => {
-                for (link, force) in links.iter_mut().zip(forces) {
-                    *force = link.advance(&laws.link[link.kind as usize], kin, &mut ledger);
+            PairChunk::Links(links, first) => {
+                for (k, link) in links.iter_mut().enumerate() {
+                    let force = link.advance(&laws.link[link.kind as usize], kin, &mut ledger);
+                    // SAFETY: the slots of this run are the caller's to write.
+                    unsafe { forces.write(first + k, force) };
                 }
             }
-            PairChunk::Contacts(contacts, forces) => {
-                for (c, force) in contacts.iter_mut().zip(forces) {
-                    *force = c.advance(&laws.contact[c.law as usize], kin, &mut ledger);
+            PairChunk::Contacts(contacts, first) => {
+                for (k, c) in contacts.iter_mut().enumerate() {
+                    let force = c.advance(&laws.contact[c.law as usize], kin, &mut ledger);
+                    // SAFETY: as above.
+                    unsafe { forces.write(first + k, force) };
                 }
             }
         }
         ledger
     }
+}
+
+/// A run of bodies, the first being body `first`, and their resultants: one work item of
+/// the force gather.
+struct BodyRange<'a> {
+    first: usize,
+    bodies: &'a mut [BodyState],
+    forces: &'a mut [DVec2],
+    torques: &'a mut [f64],
 }
 
 /// Boundaries `0 = b₀ < b₁ < … = bodies` of body ranges holding about [`CHUNK`] discs each.
@@ -469,6 +497,7 @@ impl Simulation {
             pair_adjacency: Adjacency::default(),
             body_chunks: chunk_bounds,
             pair_chunk_order: Vec::new(),
+            gather_needs: Needs::default(),
             splits: PassSplits::default(),
             next: DiscKinematics::default(),
             rebuild_due: false,
@@ -782,14 +811,42 @@ impl Simulation {
         let starts: Vec<u32> = link_starts.chain(contact_starts).collect();
         let mut order: Vec<u32> = (0..starts.len() as u32).collect();
         order.sort_by_key(|&k| starts[k as usize]);
+        let mut handed_out_as = vec![0u32; order.len()];
+        for (w, &k) in order.iter().enumerate() {
+            handed_out_as[k as usize] = w as u32;
+        }
         self.pair_chunk_order = order;
+
+        let links = self.links.len();
+        let link_chunks = links.div_ceil(CHUNK);
+        let chunk_of = |slot: usize| {
+            if slot < links {
+                slot / CHUNK
+            } else {
+                link_chunks + (slot - links) / CHUNK
+            }
+        };
+        let member_start = &self.member_start;
+        let pair_adjacency = &self.pair_adjacency;
+        self.gather_needs = Needs::from_lists(self.body_chunks.windows(2).map(|range| {
+            let discs =
+                member_start[range[0] as usize] as usize..member_start[range[1] as usize] as usize;
+            let mut needs: Vec<u32> = self.members[discs]
+                .iter()
+                .flat_map(|&disc| pair_adjacency.of(disc as usize))
+                .map(|&e| handed_out_as[chunk_of((e >> 1) as usize)])
+                .collect();
+            needs.sort_unstable();
+            needs.dedup();
+            needs
+        }));
     }
 
     /// Pair forces at the present positions, then each body's resultant and acceleration,
     /// with `kick` the second half kick of the step, and the first half kick and drift of the
-    /// next step, which starts at time `next_start` (s).
+    /// next step, which starts at time `next_start` (s). Both run as one pass of the team: a
+    /// body range is gathered as soon as the pair chunks it sums have their forces.
     fn evaluate_forces(&mut self, team: &Team, kick: bool, next_start: f64) {
-        let (link_forces, contact_forces) = self.last_pair_forces.split_at_mut(self.links.len());
         let kin = Kinematics {
             positions: &self.positions,
             velocities: &self.velocities,
@@ -798,20 +855,21 @@ impl Simulation {
             dt: self.dt,
         };
         let laws = &self.laws;
+        let links = self.links.len();
         let mut chunks: Vec<Option<PairChunk>> = self
             .links
             .chunks_mut(CHUNK)
-            .zip(link_forces.chunks_mut(CHUNK))
-            .map(|(pairs, forces)| PairChunk::Links(pairs, forces))
+            .enumerate()
+            .map(|(k, pairs)| PairChunk::Links(pairs, k * CHUNK))
             .chain(
                 self.contacts
                     .chunks_mut(CHUNK)
-                    .zip(contact_forces.chunks_mut(CHUNK))
-                    .map(|(pairs, forces)| PairChunk::Contacts(pairs, forces)),
+                    .enumerate()
+                    .map(|(k, pairs)| PairChunk::Contacts(pairs, links + k * CHUNK)),
             )
             .map(Some)
             .collect();
-        let work: Vec<PairChunk> = self
+        let pair_work: Vec<PairChunk> = self
             .pair_chunk_order
             .iter()
             .map(|&k| {
@@ -820,17 +878,11 @@ impl Simulation {
                     .expect("the chunk order is a permutation")
             })
             .collect();
-        let [pair_split, body_split] = &mut self.splits.0;
-        let parts = team.map(pair_split, work, |chunk| chunk.advance(laws, &kin));
-        let mut step = StepDissipation::default();
-        for p in &parts {
-            step.add(p);
-        }
+        let pair_forces = Scatter::new(&mut self.last_pair_forces);
 
         // Resultants per body, summing each disc's pairs in adjacency order.
         let alpha = self.params.numerics.local_damping;
         let dt = self.dt;
-        let pair_forces = &self.last_pair_forces;
         let pair_adjacency = &self.pair_adjacency;
         let positions = &self.positions;
         let member_start = &self.member_start;
@@ -843,82 +895,100 @@ impl Simulation {
         let next_spins = Scatter::new(&mut self.next.spins);
         let next_speed = self.drive.speed(next_start + 0.5 * dt);
         self.bodies[self.top_body as usize].velocity = DVec2::new(0.0, -next_speed);
-        let work: Vec<_> = split_at_bounds(&mut self.bodies, bounds)
+        let body_work: Vec<BodyRange> = split_at_bounds(&mut self.bodies, bounds)
             .into_iter()
             .zip(split_at_bounds(&mut self.body_force, bounds))
             .zip(split_at_bounds(&mut self.body_torque, bounds))
             .zip(&bounds[..bounds.len() - 1])
+            .map(|(((bodies, forces), torques), &first)| BodyRange {
+                first: first as usize,
+                bodies,
+                forces,
+                torques,
+            })
             .collect();
-        let parts_of_bodies =
-            team.map(body_split, work, |(((bodies, forces), torques), &first)| {
-                let mut damping = 0.0;
-                let mut moved = false;
-                for (k, ((body, force_out), torque_out)) in
-                    bodies.iter_mut().zip(forces).zip(torques).enumerate()
-                {
-                    let b = first as usize + k;
-                    let mut force = DVec2::ZERO;
-                    let mut torque = 0.0;
-                    let list = &members[member_start[b] as usize..member_start[b + 1] as usize];
-                    for &disc in list {
-                        let mut f = DVec2::ZERO;
-                        for &e in pair_adjacency.of(disc as usize) {
-                            let pf = &pair_forces[(e >> 1) as usize];
-                            // ±1 without a branch: the pair's second disc feels −F.
-                            let sign = 1.0 - 2.0 * (e & 1) as f64;
-                            f += sign * pf.force;
-                            torque += pf.torque;
-                        }
-                        if props[b].is_clump {
-                            torque += (positions[disc as usize] - body.position).perp_dot(f);
-                        }
-                        force += f;
+        let gather = |range: BodyRange| {
+            let mut damping = 0.0;
+            let mut moved = false;
+            let bodies = range.bodies.iter_mut().zip(range.forces).zip(range.torques);
+            for (k, ((body, force_out), torque_out)) in bodies.enumerate() {
+                let b = range.first + k;
+                let mut force = DVec2::ZERO;
+                let mut torque = 0.0;
+                let list = &members[member_start[b] as usize..member_start[b + 1] as usize];
+                for &disc in list {
+                    let mut f = DVec2::ZERO;
+                    for &e in pair_adjacency.of(disc as usize) {
+                        // SAFETY: the pass runs this body range after the pair chunks that
+                        // write these slots (`gather_needs`), and nothing writes them since.
+                        let pf = unsafe { pair_forces.read((e >> 1) as usize) };
+                        // ±1 without a branch: the pair's second disc feels −F.
+                        let sign = 1.0 - 2.0 * (e & 1) as f64;
+                        f += sign * pf.force;
+                        torque += pf.torque;
                     }
-                    *force_out = force;
-                    *torque_out = torque;
-                    let p = &props[b];
-                    if !p.is_kinematic() {
-                        // The velocity the forces of this step saw.
-                        let (velocity, spin) = body.half_kicked(dt);
-                        if alpha > 0.0 {
-                            let damped = local_damping(force, velocity, alpha);
-                            let damped_torque = if spin == 0.0 {
-                                torque
-                            } else {
-                                torque - alpha * torque.abs() * spin.signum()
-                            };
-                            damping += ((force - damped).dot(velocity)
-                                + (torque - damped_torque) * spin)
-                                * dt;
-                            force = damped;
-                            torque = damped_torque;
-                        }
-                        body.acceleration = force * p.inv_mass;
-                        body.angular_acceleration = torque * p.inv_inertia;
-                        if kick {
-                            body.velocity = velocity + 0.5 * dt * body.acceleration;
-                            body.spin = spin + 0.5 * dt * body.angular_acceleration;
-                        }
+                    if props[b].is_clump {
+                        torque += (positions[disc as usize] - body.position).perp_dot(f);
                     }
-                    body.drift(dt, p.is_clump);
+                    force += f;
+                }
+                *force_out = force;
+                *torque_out = torque;
+                let p = &props[b];
+                if !p.is_kinematic() {
+                    // The velocity the forces of this step saw.
                     let (velocity, spin) = body.half_kicked(dt);
-                    for &disc in list {
-                        let i = disc as usize;
-                        let (x, v, w, out_of_reach) = placement.place(body, velocity, spin, i);
-                        // SAFETY: a disc belongs to one body, and each body to one work item
-                        // (`check_consistency` makes sure `members` lists every disc once).
-                        unsafe {
-                            next_positions.write(i, x);
-                            next_velocities.write(i, v);
-                            next_spins.write(i, w);
-                        }
-                        moved |= out_of_reach;
+                    if alpha > 0.0 {
+                        let damped = local_damping(force, velocity, alpha);
+                        let damped_torque = if spin == 0.0 {
+                            torque
+                        } else {
+                            torque - alpha * torque.abs() * spin.signum()
+                        };
+                        damping +=
+                            ((force - damped).dot(velocity) + (torque - damped_torque) * spin) * dt;
+                        force = damped;
+                        torque = damped_torque;
+                    }
+                    body.acceleration = force * p.inv_mass;
+                    body.angular_acceleration = torque * p.inv_inertia;
+                    if kick {
+                        body.velocity = velocity + 0.5 * dt * body.acceleration;
+                        body.spin = spin + 0.5 * dt * body.angular_acceleration;
                     }
                 }
-                (damping, moved)
-            });
+                body.drift(dt, p.is_clump);
+                let (velocity, spin) = body.half_kicked(dt);
+                for &disc in list {
+                    let i = disc as usize;
+                    let (x, v, w, out_of_reach) = placement.place(body, velocity, spin, i);
+                    // SAFETY: a disc belongs to one body, and each body to one work item
+                    // (`check_consistency` makes sure `members` lists every disc once).
+                    unsafe {
+                        next_positions.write(i, x);
+                        next_velocities.write(i, v);
+                        next_spins.write(i, w);
+                    }
+                    moved |= out_of_reach;
+                }
+            }
+            (damping, moved)
+        };
+        let (pair_parts, body_parts) = team.map_then(
+            &mut self.splits.0,
+            pair_work,
+            // SAFETY: each chunk's force slots are its own (chunks of the slot list).
+            |chunk| unsafe { chunk.advance(laws, &kin, &pair_forces) },
+            body_work,
+            &self.gather_needs,
+            gather,
+        );
+        let mut step = StepDissipation::default();
+        for p in &pair_parts {
+            step.add(p);
+        }
         self.rebuild_due = false;
-        for (damping, moved) in parts_of_bodies {
+        for (damping, moved) in body_parts {
             step.damping += damping;
             self.rebuild_due |= moved;
         }
@@ -1428,6 +1498,40 @@ mod tests {
         let mut bad_law = sim;
         bad_law.contacts[0].law = 6;
         assert!(bad_law.check_consistency().is_err());
+    }
+
+    #[test]
+    fn every_body_range_waits_for_the_pair_chunks_of_its_discs() {
+        let mut sim = smoke();
+        sim.advance(300);
+        assert!(
+            !sim.contacts.is_empty(),
+            "the test needs contacts as well as links"
+        );
+        // From the pairs' side: each pair chunk, in hand-out order, must be among the needs
+        // of the body ranges that hold its pairs' discs.
+        let range_of_body = |b: u32| sim.body_chunks.partition_point(|&start| start <= b) - 1;
+        let chunk_pairs: Vec<Vec<(u32, u32)>> = sim
+            .links
+            .chunks(CHUNK)
+            .map(|c| c.iter().map(|l| (l.i, l.j)).collect())
+            .chain(
+                sim.contacts
+                    .chunks(CHUNK)
+                    .map(|c| c.iter().map(|c| (c.i, c.j)).collect()),
+            )
+            .collect();
+        for (handed_out_as, &chunk) in sim.pair_chunk_order.iter().enumerate() {
+            for &(i, j) in &chunk_pairs[chunk as usize] {
+                for disc in [i, j] {
+                    let range = range_of_body(sim.disc_body[disc as usize]);
+                    assert!(
+                        sim.gather_needs.of(range).contains(&(handed_out_as as u32)),
+                        "body range {range} does not wait for pair chunk {chunk}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

@@ -31,6 +31,8 @@ const SPINS_BEFORE_YIELD: u32 = 1 << 12;
 const IDLE_LIMIT: Duration = Duration::from_millis(20);
 /// Lowest bit of [`Shared::state`]: the present pass still takes helpers.
 const OPEN: u64 = 1;
+/// Most stages a pass can have: [`Team::map_then`] runs two passes as one.
+const STAGES: usize = 2;
 
 /// The threads that run the passes of a batch of steps; see the module documentation.
 pub struct Team {
@@ -80,31 +82,147 @@ impl Team {
             Some(shared) if items.len() > 1 && items.len() <= u32::MAX as usize => shared,
             _ => return items.into_iter().map(f).collect(),
         };
-        let len = items.len();
-        let inputs: Vec<Slot<T>> = items.into_iter().map(Slot::full).collect();
-        let outputs: Vec<Slot<R>> = (0..len).map(|_| Slot::empty()).collect();
-        let run = |k: usize| {
-            // SAFETY: item `k` of this pass is taken and stored by one thread only.
-            let item = unsafe { inputs[k].take() };
-            match panic::catch_unwind(AssertUnwindSafe(|| f(item))) {
-                // SAFETY: as above.
-                Ok(result) => unsafe { outputs[k].put(result) },
-                Err(payload) => {
-                    lock(&shared.panic).get_or_insert(payload);
-                }
+        let items = Items::new(items);
+        let run = |k: usize| items.run(k, &f, &shared.panic);
+        shared.run_pass(&run, &mut [(items.len(), split)]);
+        shared.raise_panic();
+        items.into_results()
+    }
+
+    /// Two passes as one: `f` on every item of `first` and `g` on every item of `second`,
+    /// where second item `b` runs only once the first items `needs.of(b)` have finished; the
+    /// results of each in item order. A member that has run out of first items goes on with
+    /// second items whose needs are met, instead of waiting for the others to finish the
+    /// first pass. `splits` are the two passes' [`Split`]s (see [`Team::map`], whose rules
+    /// for `f` and `g` hold here too).
+    ///
+    /// Panics unless `needs` has one list per second item, naming first items only.
+    pub fn map_then<A: Send, RA: Send, B: Send, RB: Send>(
+        &self,
+        splits: &mut [Split; 2],
+        first: Vec<A>,
+        f: impl Fn(A) -> RA + Sync,
+        second: Vec<B>,
+        needs: &Needs,
+        g: impl Fn(B) -> RB + Sync,
+    ) -> (Vec<RA>, Vec<RB>) {
+        assert_eq!(
+            needs.len(),
+            second.len(),
+            "one list of needs per second item"
+        );
+        assert!(
+            needs.items.iter().all(|&a| (a as usize) < first.len()),
+            "needs name first items only"
+        );
+        let total = first.len() + second.len();
+        let shared = match &self.shared {
+            Some(shared) if total > 1 && total <= u32::MAX as usize => shared,
+            _ => {
+                let first = first.into_iter().map(f).collect();
+                return (first, second.into_iter().map(g).collect());
             }
         };
-        shared.run_pass(&run, len, split);
-        if let Some(payload) = lock(&shared.panic).take() {
-            panic::resume_unwind(payload);
+        let (first, second) = (Items::new(first), Items::new(second));
+        let first_len = first.len();
+        let finished: Vec<AtomicBool> = (0..first_len).map(|_| AtomicBool::new(false)).collect();
+        let run = |k: usize| {
+            if k < first_len {
+                first.run(k, &f, &shared.panic);
+                // Also after a panic, so that no second item waits for ever.
+                finished[k].store(true, Ordering::Release);
+            } else {
+                let b = k - first_len;
+                for &a in needs.of(b) {
+                    // Acquire: what item `a` wrote is visible to item `b`.
+                    wait_until(|| finished[a as usize].load(Ordering::Acquire));
+                }
+                second.run(b, &g, &shared.panic);
+            }
+        };
+        let [first_split, second_split] = splits;
+        shared.run_pass(
+            &run,
+            &mut [(first_len, first_split), (second.len(), second_split)],
+        );
+        shared.raise_panic();
+        (first.into_results(), second.into_results())
+    }
+}
+
+/// The work items of one pass and the slots for their results.
+struct Items<T, R> {
+    inputs: Vec<Slot<T>>,
+    outputs: Vec<Slot<R>>,
+}
+
+impl<T, R> Items<T, R> {
+    fn new(items: Vec<T>) -> Self {
+        let outputs = (0..items.len()).map(|_| Slot::empty()).collect();
+        Items {
+            inputs: items.into_iter().map(Slot::full).collect(),
+            outputs,
         }
-        outputs
+    }
+
+    fn len(&self) -> usize {
+        self.inputs.len()
+    }
+
+    /// Runs item `k`; a panic is kept in `panic` (the first one only) instead of unwinding.
+    fn run(&self, k: usize, f: &impl Fn(T) -> R, panic: &Mutex<Option<Box<dyn Any + Send>>>) {
+        // SAFETY: item `k` of this pass is taken and stored by one thread only.
+        let item = unsafe { self.inputs[k].take() };
+        match panic::catch_unwind(AssertUnwindSafe(|| f(item))) {
+            // SAFETY: as above.
+            Ok(result) => unsafe { self.outputs[k].put(result) },
+            Err(payload) => {
+                lock(panic).get_or_insert(payload);
+            }
+        }
+    }
+
+    fn into_results(self) -> Vec<R> {
+        self.outputs
             .into_iter()
             .map(|slot| {
                 slot.into_inner()
                     .expect("a finished item stores its result")
             })
             .collect()
+    }
+}
+
+/// For each item of a second pass, the items of the first that it needs (see
+/// [`Team::map_then`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Needs {
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl Needs {
+    /// One list per second item, in item order.
+    pub fn from_lists<L: IntoIterator<Item = u32>>(lists: impl IntoIterator<Item = L>) -> Self {
+        let mut needs = Needs {
+            start: vec![0],
+            items: Vec::new(),
+        };
+        for list in lists {
+            needs.items.extend(list);
+            needs.start.push(needs.items.len() as u32);
+        }
+        needs
+    }
+
+    /// How many second items there are lists for.
+    pub fn len(&self) -> usize {
+        self.start.len().saturating_sub(1)
+    }
+
+    /// The first items that second item `b` needs.
+    pub fn of(&self, b: usize) -> &[u32] {
+        &self.items[self.start[b] as usize..self.start[b + 1] as usize]
     }
 }
 
@@ -127,13 +245,14 @@ pub struct Split {
 struct Shared {
     /// The present pass's number, shifted left by one, with [`OPEN`] while helpers may join.
     state: AtomicU64,
-    /// Per member, the items it still owns: front in the low half, end in the high half.
+    /// Per stage and member (at `stage * members + member`), the items it still owns: front
+    /// in the low half, end in the high half.
     runs: Vec<Padded<AtomicU64>>,
     /// Per member, the pass it is working in (0: none); the lead's entry is unused.
     inside: Vec<Padded<AtomicU64>>,
     /// Items of the present pass that have finished.
     done: Padded<AtomicUsize>,
-    /// Per member, how many items of the present pass it ran.
+    /// Per stage and member (indexed as `runs`), how many items of the present pass it ran.
     ran: Vec<Padded<AtomicUsize>>,
     /// The present pass; written only while no helper is inside one.
     pass: Mutex<Pass>,
@@ -168,9 +287,13 @@ impl Shared {
     fn new(members: usize) -> Self {
         Shared {
             state: AtomicU64::new(0),
-            runs: (0..members).map(|_| Padded(AtomicU64::new(0))).collect(),
+            runs: (0..STAGES * members)
+                .map(|_| Padded(AtomicU64::new(0)))
+                .collect(),
             inside: (0..members).map(|_| Padded(AtomicU64::new(0))).collect(),
-            ran: (0..members).map(|_| Padded(AtomicUsize::new(0))).collect(),
+            ran: (0..STAGES * members)
+                .map(|_| Padded(AtomicUsize::new(0)))
+                .collect(),
             done: Padded(AtomicUsize::new(0)),
             pass: Mutex::new(Pass::default()),
             closed: AtomicBool::new(false),
@@ -178,9 +301,17 @@ impl Shared {
         }
     }
 
-    /// Runs `run` for items `0..len` with whichever helpers join, starting from `split`, and
-    /// returns once every item has run and no helper is still inside the pass.
-    fn run_pass(&self, run: &(dyn Fn(usize) + Sync + '_), len: usize, split: &mut Split) {
+    fn members(&self) -> usize {
+        self.inside.len()
+    }
+
+    /// Runs `run` for the items of each stage `(len, split)` with whichever helpers join,
+    /// starting each stage from its split, and returns once every item has run and no helper
+    /// is still inside the pass. The items are numbered on through the stages (the second
+    /// stage's first item is `len` of the first), and a member starts on a stage's items
+    /// only when the stages before have none left to take.
+    fn run_pass(&self, run: &(dyn Fn(usize) + Sync + '_), stages: &mut [(usize, &mut Split)]) {
+        assert!(stages.len() <= STAGES, "a pass has at most {STAGES} stages");
         let run: NonNull<dyn Fn(usize) + Sync + '_> = NonNull::from(run);
         // SAFETY: only the lifetime bound is erased. Helpers call `run` only while inside
         // this pass, and this function does not return before they have all left it.
@@ -194,23 +325,38 @@ impl Shared {
             };
             epoch
         };
-        let members = self.runs.len();
-        let fits = split.bounds.len() == members + 1 && split.bounds.last() == Some(&len);
-        if !fits {
-            split.bounds = (0..=members).map(|m| m * len / members).collect();
+        let members = self.members();
+        let mut offset = 0;
+        for stage in 0..STAGES {
+            let (len, split) = match stages.get_mut(stage) {
+                Some((len, split)) => (*len, Some(split)),
+                None => (0, None),
+            };
+            let bounds: Vec<usize> = match split {
+                Some(split) => {
+                    let fits =
+                        split.bounds.len() == members + 1 && split.bounds.last() == Some(&len);
+                    if !fits {
+                        split.bounds = (0..=members).map(|m| m * len / members).collect();
+                    }
+                    split.bounds.clone()
+                }
+                None => vec![0; members + 1],
+            };
+            for m in 0..members {
+                let (front, end) = (offset + bounds[m], offset + bounds[m + 1]);
+                let k = stage * members + m;
+                self.runs[k].store(front as u64 | (end as u64) << 32, Ordering::Relaxed);
+                self.ran[k].store(0, Ordering::Relaxed);
+            }
+            offset += len;
         }
-        for (m, owned) in self.runs.iter().enumerate() {
-            let (front, end) = (split.bounds[m], split.bounds[m + 1]);
-            owned.store(front as u64 | (end as u64) << 32, Ordering::Relaxed);
-            self.ran[m].store(0, Ordering::Relaxed);
-        }
+        let total = offset;
         self.done.store(0, Ordering::Relaxed);
         self.state.store(epoch << 1 | OPEN, Ordering::SeqCst);
 
-        let finished = self.take_and_run(0, run);
-        self.ran[0].store(finished, Ordering::Relaxed);
-        self.done.fetch_add(finished, Ordering::AcqRel);
-        wait_until(|| self.done.load(Ordering::Acquire) == len);
+        self.take_and_run(0, run);
+        wait_until(|| self.done.load(Ordering::Acquire) == total);
         // Close the pass, then wait for the helpers inside it. A helper announces itself
         // before it checks that the pass is open, and this thread closes the pass before it
         // looks at the announcements, so (all four accesses being SeqCst) no helper can be
@@ -219,20 +365,30 @@ impl Shared {
         for inside in &self.inside[1..] {
             wait_until(|| inside.load(Ordering::SeqCst) != epoch);
         }
-        // Next time, each member starts with as many items as it managed this time.
-        let mut start = 0;
-        for (m, ran) in self.ran.iter().enumerate() {
-            start += ran.load(Ordering::Relaxed);
-            split.bounds[m + 1] = start;
+        // Next time, each member starts with as many items of a stage as it managed this time.
+        for (stage, (_, split)) in stages.iter_mut().enumerate() {
+            let mut start = 0;
+            for m in 0..members {
+                start += self.ran[stage * members + m].load(Ordering::Relaxed);
+                split.bounds[m + 1] = start;
+            }
         }
     }
 
-    /// Runs items of the present pass until none is left, and returns how many it ran:
-    /// first member `me`'s own, then the others', nearest member first. Even members work
-    /// up from the front of their run, odd ones down from the end, and a member takes the
-    /// others' items from the side that faces it. Two members thus work towards each other
-    /// and meet at one item: each runs one unbroken block of items, next to the other's.
-    fn take_and_run(&self, me: usize, run: NonNull<dyn Fn(usize) + Sync>) -> usize {
+    /// Re-raises on this thread the first panic of an item of the last pass.
+    fn raise_panic(&self) {
+        if let Some(payload) = lock(&self.panic).take() {
+            panic::resume_unwind(payload);
+        }
+    }
+
+    /// Runs items of the present pass until none is left, stage by stage, and counts them
+    /// in `ran` and `done`: in each stage first member `me`'s own, then the others', nearest
+    /// member first. Even members work up from the front of their run, odd ones down from
+    /// the end, and a member takes the others' items from the side that faces it. Two
+    /// members thus work towards each other and meet at one item: each runs one unbroken
+    /// block of items, next to the other's.
+    fn take_and_run(&self, me: usize, run: NonNull<dyn Fn(usize) + Sync>) {
         // SAFETY: the caller is inside the pass, which keeps `run` alive (see `run_pass`).
         let run = unsafe { run.as_ref() };
         let own_side = if me.is_multiple_of(2) {
@@ -240,21 +396,25 @@ impl Shared {
         } else {
             Side::Back
         };
-        let mut finished = 0;
-        while let Some(k) = take(&self.runs[me], own_side) {
-            run(k);
-            finished += 1;
-        }
-        let members = self.runs.len();
-        let nearest_first = (1..members).flat_map(|d| [me + d, me.wrapping_sub(d)]);
-        for other in nearest_first.filter(|&m| m < members) {
-            let side = if other > me { Side::Front } else { Side::Back };
-            while let Some(k) = take(&self.runs[other], side) {
+        let members = self.members();
+        for stage in 0..STAGES {
+            let runs = &self.runs[stage * members..(stage + 1) * members];
+            let mut finished = 0;
+            while let Some(k) = take(&runs[me], own_side) {
                 run(k);
                 finished += 1;
             }
+            let nearest_first = (1..members).flat_map(|d| [me + d, me.wrapping_sub(d)]);
+            for other in nearest_first.filter(|&m| m < members) {
+                let side = if other > me { Side::Front } else { Side::Back };
+                while let Some(k) = take(&runs[other], side) {
+                    run(k);
+                    finished += 1;
+                }
+            }
+            self.ran[stage * members + me].store(finished, Ordering::Relaxed);
+            self.done.fetch_add(finished, Ordering::AcqRel);
         }
-        finished
     }
 
     /// A helper's life: wait for a pass, run what it can take of it, wait for the next.
@@ -274,9 +434,7 @@ impl Shared {
                 if self.state.load(Ordering::SeqCst) == state {
                     let pass = *lock(&self.pass);
                     if let Some(run) = pass.run {
-                        let finished = self.take_and_run(me, run);
-                        self.ran[me].store(finished, Ordering::Relaxed);
-                        self.done.fetch_add(finished, Ordering::AcqRel);
+                        self.take_and_run(me, run);
                     }
                 }
                 self.inside[me].store(0, Ordering::SeqCst);
@@ -322,7 +480,8 @@ fn take(owned: &AtomicU64, side: Side) -> Option<usize> {
 }
 
 /// A slice that the members of a pass write into, each at indices no other member touches
-/// during the pass.
+/// during the pass; in a pass of two stages ([`Team::map_then`]), what a first item wrote
+/// is read by the second items that need it.
 pub struct Scatter<'a, T> {
     start: NonNull<T>,
     len: usize,
@@ -330,8 +489,9 @@ pub struct Scatter<'a, T> {
 }
 
 // SAFETY: writes go to indices one thread owns (the contract of `write`), so sharing the
-// pointer is sharing `&mut` access to disjoint elements.
-unsafe impl<T: Send> Sync for Scatter<'_, T> {}
+// pointer is sharing `&mut` access to disjoint elements; reads of an element come after its
+// writes have ended (the contract of `read`).
+unsafe impl<T: Send + Sync> Sync for Scatter<'_, T> {}
 
 impl<'a, T: Copy> Scatter<'a, T> {
     pub fn new(slice: &'a mut [T]) -> Self {
@@ -350,6 +510,18 @@ impl<'a, T: Copy> Scatter<'a, T> {
         assert!(i < self.len, "index {i} out of a slice of {}", self.len);
         // SAFETY: in bounds, and exclusive by the caller's promise.
         unsafe { self.start.as_ptr().add(i).write(value) };
+    }
+
+    /// The value at `i`.
+    ///
+    /// # Safety
+    /// No thread may be writing element `i`, and its last write must happen before this read
+    /// (as a first item's writes happen before the second items that need it in
+    /// [`Team::map_then`]).
+    pub unsafe fn read(&self, i: usize) -> T {
+        assert!(i < self.len, "index {i} out of a slice of {}", self.len);
+        // SAFETY: in bounds, and not written now by the caller's promise.
+        unsafe { self.start.as_ptr().add(i).read() }
     }
 }
 
@@ -470,6 +642,98 @@ mod tests {
     }
 
     #[test]
+    fn map_then_runs_second_items_after_the_first_items_they_need() {
+        // Second item `b` needs the first items that face it from the other end, so that on
+        // two or more threads it mostly waits for another member's work.
+        const FIRST: usize = 41;
+        const SECOND: usize = 23;
+        const SLOTS: usize = 5;
+        let needs_of = |b: usize| [FIRST - 1 - b, (FIRST - 1 - 2 * b) % FIRST];
+        let needs = Needs::from_lists((0..SECOND).map(|b| needs_of(b).map(|a| a as u32)));
+        let pool = pool(3);
+        let mut slots = vec![0u64; FIRST * SLOTS];
+        let mut splits = [Split::default(), Split::default()];
+        pool.install(|| {
+            Team::with_pool_threads(|team| {
+                for pass in 1..=500u64 {
+                    let written = Scatter::new(&mut slots);
+                    let (first, second) = team.map_then(
+                        &mut splits,
+                        (0..FIRST).collect(),
+                        |a: usize| {
+                            // Some work, so that the members overlap.
+                            (0..500).for_each(|k| {
+                                std::hint::black_box(k);
+                            });
+                            for s in 0..SLOTS {
+                                // SAFETY: item `a` alone writes slots `a * SLOTS..`.
+                                unsafe { written.write(a * SLOTS + s, pass * 1000 + a as u64) };
+                            }
+                            a
+                        },
+                        (0..SECOND).collect(),
+                        &needs,
+                        |b: usize| {
+                            let mut sum = 0;
+                            for a in needs_of(b) {
+                                for s in 0..SLOTS {
+                                    // SAFETY: item `a` has finished before `b` runs.
+                                    sum += unsafe { written.read(a * SLOTS + s) };
+                                }
+                            }
+                            (b, sum)
+                        },
+                    );
+                    assert_eq!(first, (0..FIRST).collect::<Vec<_>>());
+                    let expected: Vec<(usize, u64)> = (0..SECOND)
+                        .map(|b| {
+                            let sum: u64 = needs_of(b).map(|a| pass * 1000 + a as u64).iter().sum();
+                            (b, SLOTS as u64 * sum)
+                        })
+                        .collect();
+                    assert_eq!(second, expected, "pass {pass}");
+                }
+            })
+        });
+    }
+
+    #[test]
+    fn a_panicking_first_item_does_not_hold_up_the_second_items() {
+        let pool = pool(2);
+        let needs = Needs::from_lists((0..8u32).map(|b| [b]));
+        let ran = AtomicUsize::new(0);
+        let outcome = pool.install(|| {
+            panic::catch_unwind(AssertUnwindSafe(|| {
+                Team::with_pool_threads(|team| {
+                    team.map_then(
+                        &mut [Split::default(), Split::default()],
+                        (0..8).collect(),
+                        |a: usize| assert_ne!(a, 3, "first item 3 fails"),
+                        (0..8).collect(),
+                        &needs,
+                        |_: usize| ran.fetch_add(1, Ordering::SeqCst),
+                    )
+                })
+            }))
+        });
+        assert!(outcome.is_err());
+        assert_eq!(ran.load(Ordering::SeqCst), 8);
+    }
+
+    #[test]
+    #[should_panic(expected = "one list of needs per second item")]
+    fn map_then_refuses_needs_that_do_not_fit_the_items() {
+        Team::solo().map_then(
+            &mut [Split::default(), Split::default()],
+            vec![1, 2],
+            |a: i32| a,
+            vec![1, 2, 3],
+            &Needs::from_lists([[0u32], [1]]),
+            |b: i32| b,
+        );
+    }
+
+    #[test]
     fn a_panicking_item_panics_the_lead_after_the_pass() {
         let pool = pool(2);
         let finished = AtomicUsize::new(0);
@@ -495,14 +759,26 @@ mod tests {
         pool.spawn(move || {
             let _ = rx.recv();
         });
-        let sum: u64 = pool.install(|| {
+        let (sum, both) = pool.install(|| {
             Team::with_pool_threads(|team| {
-                team.map(&mut Split::default(), (1..=10).collect(), |k: u64| k)
+                let sum: u64 = team
+                    .map(&mut Split::default(), (1..=10).collect(), |k: u64| k)
                     .iter()
-                    .sum()
+                    .sum();
+                let needs = Needs::from_lists([[1u32, 0], [2, 1]]);
+                let both = team.map_then(
+                    &mut [Split::default(), Split::default()],
+                    vec![1, 2, 3],
+                    |a: u64| a * 10,
+                    vec![4, 5],
+                    &needs,
+                    |b: u64| b,
+                );
+                (sum, both)
             })
         });
         tx.send(()).unwrap();
         assert_eq!(sum, 55);
+        assert_eq!(both, (vec![10, 20, 30], vec![4, 5]));
     }
 }
