@@ -138,7 +138,7 @@ pub struct Simulation {
     /// force slots.
     #[serde(skip)]
     gather_needs: Needs,
-    /// How the threads divided the two passes last time.
+    /// How the threads divided the pair forces and the force gather last time.
     #[serde(skip)]
     splits: PassSplits,
     /// The discs where the bodies have drifted for the next step, placed by the force gather.
@@ -210,39 +210,25 @@ impl<'a> Placement<'a> {
     }
 }
 
-/// A run of pairs and the index of the first one's force slot: one work item of the
-/// pair forces.
+/// A run of pairs with their force slots: one work item of the pair forces.
 enum PairChunk<'a> {
-    Links(&'a mut [Link], usize),
-    Contacts(&'a mut [Contact], usize),
+    Links(&'a mut [Link], &'a mut [PairForce]),
+    Contacts(&'a mut [Contact], &'a mut [PairForce]),
 }
 
 impl PairChunk<'_> {
-    /// Advances every pair of the run and stores its force in `forces`; returns what the
-    /// pairs dissipated.
-    ///
-    /// # Safety
-    /// No other thread may touch this run's force slots until the item has finished.
-    unsafe fn advance(
-        self,
-        laws: &Laws,
-        kin: &Kinematics,
-        forces: &Scatter<PairForce>,
-    ) -> StepDissipation {
+    /// Advances every pair of the run; returns what they dissipated.
+    fn advance(self, laws: &Laws, kin: &Kinematics) -> StepDissipation {
         let mut ledger = StepDissipation::default();
         match self {
-            PairChunk::Links(links, first) => {
-                for (k, link) in links.iter_mut().enumerate() {
-                    let force = link.advance(&laws.link[link.kind as usize], kin, &mut ledger);
-                    // SAFETY: the slots of this run are the caller's to write.
-                    unsafe { forces.write(first + k, force) };
+            PairChunk::Links(links, forces) => {
+                for (link, force) in links.iter_mut().zip(forces) {
+                    *force = link.advance(&laws.link[link.kind as usize], kin, &mut ledger);
                 }
             }
-            PairChunk::Contacts(contacts, first) => {
-                for (k, c) in contacts.iter_mut().enumerate() {
-                    let force = c.advance(&laws.contact[c.law as usize], kin, &mut ledger);
-                    // SAFETY: as above.
-                    unsafe { forces.write(first + k, force) };
+            PairChunk::Contacts(contacts, forces) => {
+                for (c, force) in contacts.iter_mut().zip(forces) {
+                    *force = c.advance(&laws.contact[c.law as usize], kin, &mut ledger);
                 }
             }
         }
@@ -856,19 +842,26 @@ impl Simulation {
         };
         let laws = &self.laws;
         let links = self.links.len();
-        let mut chunks: Vec<Option<PairChunk>> = self
-            .links
+        let pair_forces = Scatter::new(&mut self.last_pair_forces);
+        let link_chunks = self.links.chunks_mut(CHUNK).enumerate().map(|(k, pairs)| {
+            let slots = k * CHUNK..k * CHUNK + pairs.len();
+            // SAFETY: a chunk of pairs gets the force slots of its own pairs, disjoint from
+            // the others'; the force gather reads them only once the chunk has finished
+            // (`gather_needs`).
+            PairChunk::Links(pairs, unsafe { pair_forces.slice_mut(slots) })
+        });
+        let contact_chunks = self
+            .contacts
             .chunks_mut(CHUNK)
             .enumerate()
-            .map(|(k, pairs)| PairChunk::Links(pairs, k * CHUNK))
-            .chain(
-                self.contacts
-                    .chunks_mut(CHUNK)
-                    .enumerate()
-                    .map(|(k, pairs)| PairChunk::Contacts(pairs, links + k * CHUNK)),
-            )
-            .map(Some)
-            .collect();
+            .map(|(k, pairs)| {
+                let first = links + k * CHUNK;
+                let slots = first..first + pairs.len();
+                // SAFETY: as for the links.
+                PairChunk::Contacts(pairs, unsafe { pair_forces.slice_mut(slots) })
+            });
+        let mut chunks: Vec<Option<PairChunk>> =
+            link_chunks.chain(contact_chunks).map(Some).collect();
         let pair_work: Vec<PairChunk> = self
             .pair_chunk_order
             .iter()
@@ -878,7 +871,6 @@ impl Simulation {
                     .expect("the chunk order is a permutation")
             })
             .collect();
-        let pair_forces = Scatter::new(&mut self.last_pair_forces);
 
         // Resultants per body, summing each disc's pairs in adjacency order.
         let alpha = self.params.numerics.local_damping;
@@ -919,9 +911,10 @@ impl Simulation {
                 for &disc in list {
                     let mut f = DVec2::ZERO;
                     for &e in pair_adjacency.of(disc as usize) {
-                        // SAFETY: the pass runs this body range after the pair chunks that
-                        // write these slots (`gather_needs`), and nothing writes them since.
-                        let pf = unsafe { pair_forces.read((e >> 1) as usize) };
+                        // SAFETY: the adjacency names slots of the pairs it was built from,
+                        // and the pass runs this body range after the pair chunks that write
+                        // them (`gather_needs`); nothing writes them since.
+                        let pf = unsafe { pair_forces.get((e >> 1) as usize) };
                         // ±1 without a branch: the pair's second disc feels −F.
                         let sign = 1.0 - 2.0 * (e & 1) as f64;
                         f += sign * pf.force;
@@ -977,8 +970,7 @@ impl Simulation {
         let (pair_parts, body_parts) = team.map_then(
             &mut self.splits.0,
             pair_work,
-            // SAFETY: each chunk's force slots are its own (chunks of the slot list).
-            |chunk| unsafe { chunk.advance(laws, &kin, &pair_forces) },
+            |chunk| chunk.advance(laws, &kin),
             body_work,
             &self.gather_needs,
             gather,

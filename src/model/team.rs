@@ -1,15 +1,17 @@
 //! A team of threads that stays together for a batch of steps.
 //!
-//! A step has two parallel passes of some tens of microseconds each on the default
-//! specimen. Run as rayon fork–joins, the thread that finishes its share first soon goes to
-//! sleep, and waking it again costs about as much as a pass on a virtual machine. A team
-//! instead keeps its helpers (other threads of the current rayon pool) spinning between
-//! passes, for as long as [`Team::with_pool_threads`] runs.
+//! A step is one parallel pass of about a hundred microseconds on the default specimen. Run
+//! as rayon fork–joins, the thread that finishes its share first soon goes to sleep, and
+//! waking it again costs about as much as a pass on a virtual machine. A team instead keeps
+//! its helpers (other threads of the current rayon pool) spinning between passes, for as
+//! long as [`Team::with_pool_threads`] runs.
 //!
-//! A pass is a [`Team::map`] over a list of work items. Each member of the team starts on a
-//! run of the items of its own and, once that is done, takes what is left of the others'
-//! runs (see `Shared::take_and_run`), so no member waits while work is left, and the
-//! members touch each other's counters only near the end of a pass. Where a repeated pass
+//! A pass is a [`Team::map`] over a list of work items, or a [`Team::map_then`] over two
+//! lists, where an item of the second may start as soon as the items of the first that it
+//! names have finished. Each member of the team starts on a run of the items of its own
+//! and, once that is done, takes what is left of the others' runs (see
+//! `Shared::take_and_run`), so no member waits while work is left, and the members touch
+//! each other's counters only near the end of a pass. Where a repeated pass
 //! divides its items is remembered (a [`Split`]), so each thread keeps working on the same
 //! region of the specimen. The item, not the thread, decides what is computed, and the
 //! results come back in item order: an answer never depends on how many threads took part.
@@ -18,6 +20,7 @@
 use std::any::Any;
 use std::cell::UnsafeCell;
 use std::marker::PhantomData;
+use std::ops::Range;
 use std::panic::{self, AssertUnwindSafe};
 use std::ptr::NonNull;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
@@ -512,16 +515,32 @@ impl<'a, T: Copy> Scatter<'a, T> {
         unsafe { self.start.as_ptr().add(i).write(value) };
     }
 
-    /// The value at `i`.
+    /// Elements `range` as a slice of their own.
     ///
     /// # Safety
-    /// No thread may be writing element `i`, and its last write must happen before this read
-    /// (as a first item's writes happen before the second items that need it in
-    /// [`Team::map_then`]).
-    pub unsafe fn read(&self, i: usize) -> T {
-        assert!(i < self.len, "index {i} out of a slice of {}", self.len);
-        // SAFETY: in bounds, and not written now by the caller's promise.
-        unsafe { self.start.as_ptr().add(i).read() }
+    /// No other thread may read or write these elements while the slice lives.
+    #[allow(clippy::mut_from_ref)]
+    pub unsafe fn slice_mut(&self, range: Range<usize>) -> &mut [T] {
+        assert!(
+            range.start <= range.end && range.end <= self.len,
+            "range {range:?} out of a slice of {}",
+            self.len
+        );
+        // SAFETY: in bounds, and exclusive by the caller's promise.
+        unsafe { std::slice::from_raw_parts_mut(self.start.as_ptr().add(range.start), range.len()) }
+    }
+
+    /// The element at `i`, without a bounds check in release builds (the hot loop of the
+    /// force gather reads one per pair and disc).
+    ///
+    /// # Safety
+    /// `i` must be in bounds. No thread may write element `i` while the reference lives, and
+    /// its last write must happen before this call (as a first item's writes happen before
+    /// the second items that need it in [`Team::map_then`]).
+    pub unsafe fn get(&self, i: usize) -> &T {
+        debug_assert!(i < self.len, "index {i} out of a slice of {}", self.len);
+        // SAFETY: in bounds and not written now, by the caller's promise.
+        unsafe { &*self.start.as_ptr().add(i) }
     }
 }
 
@@ -678,7 +697,7 @@ mod tests {
                             for a in needs_of(b) {
                                 for s in 0..SLOTS {
                                     // SAFETY: item `a` has finished before `b` runs.
-                                    sum += unsafe { written.read(a * SLOTS + s) };
+                                    sum += unsafe { *written.get(a * SLOTS + s) };
                                 }
                             }
                             (b, sum)
