@@ -49,11 +49,22 @@ pub struct BenchReport {
     /// One-thread time over threaded time for the same steps (with --speedup).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub speedup_vs_one_thread: Option<f64>,
+    /// The fastest one-thread batch's time over the fastest threaded batch's (with
+    /// --speedup): the speed-up in the minutes least disturbed by other load on the host.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub speedup_fastest_batches: Option<f64>,
     /// Throughput of independent one-thread runs side by side, one per thread, over that of
     /// one run alone (with --speedup): what the machine itself gives for its further cores
     /// at that moment, the ceiling for `speedup_vs_one_thread`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub independent_runs_speedup: Option<f64>,
+}
+
+/// The speed-ups measured under --speedup (see [`BenchReport`]).
+struct Speedups {
+    threaded: f64,
+    fastest_batches: f64,
+    side_by_side: f64,
 }
 
 /// Batches each pool runs in turn under --speedup.
@@ -95,13 +106,18 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         let mut copies = vec![sim.clone(); threads];
         let batch = args.steps.div_ceil(SPEEDUP_BATCHES);
         let (mut done, mut threaded, mut one, mut side_by_side) = (0, 0.0, 0.0, 0.0);
+        let (mut fastest_threaded, mut fastest_one) = (f64::INFINITY, f64::INFINITY);
         for _ in 0..SPEEDUP_BATCHES {
             let start = Instant::now();
             done += sim.advance(batch);
-            threaded += start.elapsed().as_secs_f64();
+            let seconds = start.elapsed().as_secs_f64();
+            threaded += seconds;
+            fastest_threaded = fastest_threaded.min(seconds);
             let start = Instant::now();
             single.install(|| sim.advance(batch));
-            one += start.elapsed().as_secs_f64();
+            let seconds = start.elapsed().as_secs_f64();
+            one += seconds;
+            fastest_one = fastest_one.min(seconds);
             let start = Instant::now();
             std::thread::scope(|scope| {
                 for (copy, pool) in copies.iter_mut().zip(&side_pools) {
@@ -110,7 +126,11 @@ pub fn bench(args: BenchArgs) -> Result<()> {
             });
             side_by_side += start.elapsed().as_secs_f64();
         }
-        let speedups = (one / threaded, threads as f64 * one / side_by_side);
+        let speedups = Speedups {
+            threaded: one / threaded,
+            fastest_batches: fastest_one / fastest_threaded,
+            side_by_side: threads as f64 * one / side_by_side,
+        };
         (done, threaded, Some(speedups), after)
     } else {
         let start = Instant::now();
@@ -130,8 +150,9 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         disc_steps_per_s: (discs as u64 * done) as f64 / seconds,
         ns_per_disc_step: seconds * 1e9 / (discs as u64 * done) as f64,
         bytes_per_disc: after.saturating_sub(before) as f64 / discs as f64,
-        speedup_vs_one_thread: speedups.map(|(threaded, _)| threaded),
-        independent_runs_speedup: speedups.map(|(_, side_by_side)| side_by_side),
+        speedup_vs_one_thread: speedups.as_ref().map(|s| s.threaded),
+        speedup_fastest_batches: speedups.as_ref().map(|s| s.fastest_batches),
+        independent_runs_speedup: speedups.as_ref().map(|s| s.side_by_side),
     };
     if args.json {
         say!("{}", serde_json::to_string(&report)?);
@@ -147,10 +168,15 @@ pub fn bench(args: BenchArgs) -> Result<()> {
             report.ns_per_disc_step,
             report.bytes_per_disc
         );
-        if let Some((threaded, side_by_side)) = speedups {
-            say!("speed-up over one thread (alternating batches): {threaded:.2}x");
+        if let Some(s) = speedups {
             say!(
-                "{threads} independent one-thread runs side by side: {side_by_side:.2}x the throughput of one"
+                "speed-up over one thread (alternating batches): {:.2}x; fastest batches: {:.2}x",
+                s.threaded,
+                s.fastest_batches
+            );
+            say!(
+                "{threads} independent one-thread runs side by side: {:.2}x the throughput of one",
+                s.side_by_side
             );
         }
     }

@@ -35,7 +35,11 @@ fn bench_json_figures_are_complete_and_consistent() {
     ));
     let bytes = number("bytes_per_disc");
     assert!(bytes > 0.0 && bytes < 64.0 * 1024.0, "{bytes} B per disc");
-    for key in ["speedup_vs_one_thread", "independent_runs_speedup"] {
+    for key in [
+        "speedup_vs_one_thread",
+        "speedup_fastest_batches",
+        "independent_runs_speedup",
+    ] {
         let speedup = number(key);
         assert!(speedup.is_finite() && speedup > 0.0, "{key} = {speedup}");
     }
