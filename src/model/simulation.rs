@@ -915,9 +915,11 @@ impl Simulation {
                         // and the pass runs this body range after the pair chunks that write
                         // them (`gather_needs`); nothing writes them since.
                         let pf = unsafe { pair_forces.get((e >> 1) as usize) };
-                        // ±1 without a branch: the pair's second disc feels −F.
-                        let sign = 1.0 - 2.0 * (e & 1) as f64;
-                        f += sign * pf.force;
+                        // The pair's second disc feels −F: its sign bits flipped, without a
+                        // branch (f + (−F) is exactly f − F).
+                        let flip = u64::from(e & 1) << 63;
+                        let minus = |x: f64| f64::from_bits(x.to_bits() ^ flip);
+                        f += DVec2::new(minus(pf.force.x), minus(pf.force.y));
                         torque += pf.torque;
                     }
                     if props[b].is_clump {
