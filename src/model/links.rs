@@ -130,10 +130,14 @@ impl Link {
                 self.slip += d_slip;
                 let bond = law.bond.evaluate(&mut self.damage, opening, self.slip);
                 ledger.fracture += bond.dissipated;
-                ledger.viscous += law
-                    .burgers_normal
-                    .advance(&mut self.burgers_normal, d_opening);
-                ledger.viscous += law.burgers_shear.advance(&mut self.burgers_shear, d_slip);
+                let losses = law.burgers_normal.advance_with(
+                    &law.burgers_shear,
+                    &mut self.burgers_normal,
+                    &mut self.burgers_shear,
+                    DVec2::new(d_opening, d_slip),
+                );
+                ledger.viscous += losses.x;
+                ledger.viscous += losses.y;
                 if self.damage.is_broken() {
                     self.break_bond(law, ledger);
                     (0.0, 0.0)

@@ -10,6 +10,7 @@
 //! unconditionally stable for any time step and dissipates exactly
 //! `Δt (f + f')² / (4 C_m) + C_k Δu_k² / Δt` per step.
 
+use glam::DVec2;
 use serde::{Deserialize, Serialize};
 
 /// Element constants (SI) and the step coefficients that depend on them and on Δt.
@@ -96,6 +97,34 @@ impl BurgersElement {
         self.maxwell_loss * sum * sum + self.kelvin_loss * duk * duk
     }
 
+    /// Advances this element by `du.x` and `other` by `du.y` as the two lanes of one
+    /// vector, with the same operations in the same order as [`Self::advance`] on each;
+    /// returns the two dissipations.
+    #[inline]
+    pub fn advance_with(
+        &self,
+        other: &BurgersElement,
+        state: &mut BurgersState,
+        other_state: &mut BurgersState,
+        du: DVec2,
+    ) -> DVec2 {
+        let lanes = |a: f64, b: f64| DVec2::new(a, b);
+        let f0 = lanes(state.force, other_state.force);
+        let uk0 = lanes(state.kelvin, other_state.kelvin);
+        let f1 = (du
+            - lanes(self.b_over_a_minus_one, other.b_over_a_minus_one) * uk0
+            - lanes(self.d, other.d) * f0)
+            * lanes(self.inv_c, other.inv_c);
+        let uk1 = lanes(self.b_over_a, other.b_over_a) * uk0
+            + lanes(self.h_over_a, other.h_over_a) * (f1 + f0);
+        (state.force, other_state.force) = (f1.x, f1.y);
+        (state.kelvin, other_state.kelvin) = (uk1.x, uk1.y);
+        let duk = uk1 - uk0;
+        let sum = f1 + f0;
+        lanes(self.maxwell_loss, other.maxwell_loss) * sum * sum
+            + lanes(self.kelvin_loss, other.kelvin_loss) * duk * duk
+    }
+
     /// Elastic energy stored in the two springs (J).
     #[inline]
     pub fn stored_energy(&self, state: &BurgersState) -> f64 {
@@ -160,6 +189,26 @@ mod tests {
         let stored = e.stored_energy(&state);
         assert!(dissipated > 0.0);
         assert!((work - stored - dissipated).abs() < 1e-9 * work.abs().max(1e-30) + 1e-20);
+    }
+
+    #[test]
+    fn two_elements_advanced_as_lanes_match_each_advanced_alone() {
+        let dt = 1e-5;
+        let normal = BurgersElement::new(3e5, 800.0, 4e4, 25.0, dt);
+        let shear = normal.scaled(0.4);
+        let (mut a, mut b) = (BurgersState::default(), BurgersState::default());
+        let (mut a_alone, mut b_alone) = (a, b);
+        for k in 0..2000 {
+            let du = DVec2::new(
+                1e-9 * (k as f64 * 0.013).sin(),
+                -3e-10 * (k as f64 * 0.007).cos(),
+            );
+            let losses = normal.advance_with(&shear, &mut a, &mut b, du);
+            let loss_a = normal.advance(&mut a_alone, du.x);
+            let loss_b = shear.advance(&mut b_alone, du.y);
+            assert_eq!((a, b), (a_alone, b_alone), "step {k}");
+            assert_eq!(losses, DVec2::new(loss_a, loss_b), "step {k}");
+        }
     }
 
     #[test]
