@@ -115,7 +115,7 @@ impl Team {
             "one list of needs per second item"
         );
         assert!(
-            needs.items.iter().all(|&a| (a as usize) < first.len()),
+            needs.largest.is_none_or(|a| (a as usize) < first.len()),
             "needs name first items only"
         );
         let total = first.len() + second.len();
@@ -202,6 +202,8 @@ impl<T, R> Items<T, R> {
 pub struct Needs {
     start: Vec<u32>,
     items: Vec<u32>,
+    /// The largest item named.
+    largest: Option<u32>,
 }
 
 impl Needs {
@@ -210,11 +212,13 @@ impl Needs {
         let mut needs = Needs {
             start: vec![0],
             items: Vec::new(),
+            largest: None,
         };
         for list in lists {
             needs.items.extend(list);
             needs.start.push(needs.items.len() as u32);
         }
+        needs.largest = needs.items.iter().copied().max();
         needs
     }
 
@@ -331,23 +335,22 @@ impl Shared {
         let members = self.members();
         let mut offset = 0;
         for stage in 0..STAGES {
-            let (len, split) = match stages.get_mut(stage) {
-                Some((len, split)) => (*len, Some(split)),
-                None => (0, None),
-            };
-            let bounds: Vec<usize> = match split {
-                Some(split) => {
+            let len = match stages.get_mut(stage) {
+                Some((len, split)) => {
                     let fits =
-                        split.bounds.len() == members + 1 && split.bounds.last() == Some(&len);
+                        split.bounds.len() == members + 1 && split.bounds.last() == Some(len);
                     if !fits {
-                        split.bounds = (0..=members).map(|m| m * len / members).collect();
+                        split.bounds = (0..=members).map(|m| m * *len / members).collect();
                     }
-                    split.bounds.clone()
+                    *len
                 }
-                None => vec![0; members + 1],
+                None => 0,
             };
             for m in 0..members {
-                let (front, end) = (offset + bounds[m], offset + bounds[m + 1]);
+                let (front, end) = match stages.get(stage) {
+                    Some((_, split)) => (offset + split.bounds[m], offset + split.bounds[m + 1]),
+                    None => (offset, offset),
+                };
                 let k = stage * members + m;
                 self.runs[k].store(front as u64 | (end as u64) << 32, Ordering::Relaxed);
                 self.ran[k].store(0, Ordering::Relaxed);
