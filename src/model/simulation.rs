@@ -219,6 +219,14 @@ enum PairChunk<'a> {
 impl PairChunk<'_> {
     /// Advances every pair of the run; returns what they dissipated.
     fn advance(self, laws: &Laws, kin: &Kinematics) -> StepDissipation {
+        // All disc arrays cut to one length, so that a pair's one bounds check on the
+        // positions covers its velocities and spins too.
+        let discs = kin.positions.len();
+        let kin = &Kinematics {
+            velocities: &kin.velocities[..discs],
+            spins: &kin.spins[..discs],
+            ..*kin
+        };
         let mut ledger = StepDissipation::default();
         match self {
             PairChunk::Links(links, forces) => {
