@@ -95,8 +95,8 @@ impl Team {
     /// Two passes as one: `f` on every item of `first` and `g` on every item of `second`,
     /// where second item `b` runs only once the first items `needs.of(b)` have finished; the
     /// results of each in item order. A member that has run out of first items goes on with
-    /// second items whose needs are met, instead of waiting for the others to finish the
-    /// first pass. `splits` are the two passes' [`Split`]s (see [`Team::map`], whose rules
+    /// its share of the second items, each of which waits only for the first items it
+    /// needs, instead of waiting for the others to finish the whole first pass. `splits` are the two passes' [`Split`]s (see [`Team::map`], whose rules
     /// for `f` and `g` hold here too).
     ///
     /// Panics unless `needs` has one list per second item, naming first items only.
@@ -136,6 +136,8 @@ impl Team {
                 finished[k].store(true, Ordering::Release);
             } else {
                 let b = k - first_len;
+                // Every wait ends: a member reaches the second items only once all first
+                // items have been taken (see `Shared::take_and_run`), and those never wait.
                 for &a in needs.of(b) {
                     // Acquire: what item `a` wrote is visible to item `b`.
                     wait_until(|| finished[a as usize].load(Ordering::Acquire));
