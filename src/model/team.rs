@@ -155,6 +155,14 @@ impl Team {
     }
 }
 
+impl Drop for Team {
+    fn drop(&mut self) {
+        if let Some(shared) = &self.shared {
+            shared.closed.store(true, Ordering::Release);
+        }
+    }
+}
+
 /// The work items of one pass and the slots for their results.
 struct Items<T, R> {
     inputs: Vec<Slot<T>>,
@@ -235,19 +243,22 @@ impl Needs {
     }
 }
 
-impl Drop for Team {
-    fn drop(&mut self) {
-        if let Some(shared) = &self.shared {
-            shared.closed.store(true, Ordering::Release);
-        }
-    }
-}
-
 /// Where a repeated pass divides its items among the members of a team: member `m` starts
 /// on items `bounds[m]..bounds[m + 1]`.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Split {
     bounds: Vec<usize>,
+}
+
+impl Split {
+    /// The bounds for `len` items among `members`: the remembered ones if they fit, else an
+    /// even division.
+    fn fitted(&mut self, members: usize, len: usize) -> &[usize] {
+        if self.bounds.len() != members + 1 || self.bounds.last() != Some(&len) {
+            self.bounds = (0..=members).map(|m| m * len / members).collect();
+        }
+        &self.bounds
+    }
 }
 
 /// What the lead (member 0) and the helpers share.
@@ -337,27 +348,18 @@ impl Shared {
         let members = self.members();
         let mut offset = 0;
         for stage in 0..STAGES {
-            let len = match stages.get_mut(stage) {
-                Some((len, split)) => {
-                    let fits =
-                        split.bounds.len() == members + 1 && split.bounds.last() == Some(len);
-                    if !fits {
-                        split.bounds = (0..=members).map(|m| m * *len / members).collect();
-                    }
-                    *len
-                }
-                None => 0,
-            };
+            // A stage the pass does not have gives every member an empty run.
+            let bounds = stages
+                .get_mut(stage)
+                .map(|(len, split)| split.fitted(members, *len));
             for m in 0..members {
-                let (front, end) = match stages.get(stage) {
-                    Some((_, split)) => (offset + split.bounds[m], offset + split.bounds[m + 1]),
-                    None => (offset, offset),
-                };
+                let (front, end) = bounds.map_or((0, 0), |b| (b[m], b[m + 1]));
+                let (front, end) = (offset + front, offset + end);
                 let k = stage * members + m;
                 self.runs[k].store(front as u64 | (end as u64) << 32, Ordering::Relaxed);
                 self.ran[k].store(0, Ordering::Relaxed);
             }
-            offset += len;
+            offset += bounds.map_or(0, |b| b[members]);
         }
         let total = offset;
         self.done.store(0, Ordering::Relaxed);
@@ -498,7 +500,7 @@ pub struct Scatter<'a, T> {
 
 // SAFETY: writes go to indices one thread owns (the contract of `write`), so sharing the
 // pointer is sharing `&mut` access to disjoint elements; reads of an element come after its
-// writes have ended (the contract of `read`).
+// writes have ended (the contract of `get`).
 unsafe impl<T: Send + Sync> Sync for Scatter<'_, T> {}
 
 impl<'a, T: Copy> Scatter<'a, T> {
