@@ -70,6 +70,13 @@ struct Speedups {
 /// Batches each pool runs in turn under --speedup.
 const SPEEDUP_BATCHES: u64 = 8;
 
+/// Wall time (s) that `work` takes.
+fn seconds_of(work: impl FnOnce()) -> f64 {
+    let start = Instant::now();
+    work();
+    start.elapsed().as_secs_f64()
+}
+
 /// Peak resident memory of this process (bytes), from /proc/self/status.
 fn peak_rss_bytes() -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
@@ -108,23 +115,21 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         let (mut done, mut threaded, mut one, mut side_by_side) = (0, 0.0, 0.0, 0.0);
         let (mut fastest_threaded, mut fastest_one) = (f64::INFINITY, f64::INFINITY);
         for _ in 0..SPEEDUP_BATCHES {
-            let start = Instant::now();
-            done += sim.advance(batch);
-            let seconds = start.elapsed().as_secs_f64();
+            let seconds = seconds_of(|| done += sim.advance(batch));
             threaded += seconds;
             fastest_threaded = fastest_threaded.min(seconds);
-            let start = Instant::now();
-            single.install(|| sim.advance(batch));
-            let seconds = start.elapsed().as_secs_f64();
+            let seconds = seconds_of(|| {
+                single.install(|| sim.advance(batch));
+            });
             one += seconds;
             fastest_one = fastest_one.min(seconds);
-            let start = Instant::now();
-            std::thread::scope(|scope| {
-                for (copy, pool) in copies.iter_mut().zip(&side_pools) {
-                    scope.spawn(move || pool.install(|| copy.advance(batch)));
-                }
+            side_by_side += seconds_of(|| {
+                std::thread::scope(|scope| {
+                    for (copy, pool) in copies.iter_mut().zip(&side_pools) {
+                        scope.spawn(move || pool.install(|| copy.advance(batch)));
+                    }
+                })
             });
-            side_by_side += start.elapsed().as_secs_f64();
         }
         let speedups = Speedups {
             threaded: one / threaded,
@@ -133,9 +138,8 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         };
         (done, threaded, Some(speedups), after)
     } else {
-        let start = Instant::now();
-        let done = sim.advance(args.steps);
-        let seconds = start.elapsed().as_secs_f64();
+        let mut done = 0;
+        let seconds = seconds_of(|| done = sim.advance(args.steps));
         (done, seconds, None, peak_rss_bytes().unwrap_or(0))
     };
     let discs = sim.disc_count();
