@@ -138,9 +138,9 @@ pub struct Simulation {
     /// force slots.
     #[serde(skip)]
     gather_needs: Needs,
-    /// How the threads divided the pair forces and the force gather last time.
+    /// The step pass's scheduling and per-item results.
     #[serde(skip)]
-    splits: PassSplits,
+    scratch: PassScratch,
     /// The discs where the bodies have drifted for the next step, placed by the force gather.
     #[serde(skip)]
     next: DiscKinematics,
@@ -150,13 +150,20 @@ pub struct Simulation {
     rebuild_due: bool,
 }
 
-/// How the threads divided the pair forces and the force gather last time (see
-/// [`Team::map_then`]). That is scheduling, not run state: any two compare equal, so that runs
-/// on different thread counts compare equal when their states are.
+/// What the step's pass (see [`Team::fill_then`]) keeps from one step to the next: how the
+/// threads divided the pair forces and the force gather last time, and one result per work
+/// item, what a pair chunk dissipated and a body range's damping work (J) and whether one of
+/// its discs is out of the contact list's reach. That is scheduling and scratch space, not
+/// run state: any two compare equal, so that runs on different thread counts compare equal
+/// when their states are.
 #[derive(Debug, Clone, Default)]
-struct PassSplits([Split; 2]);
+struct PassScratch {
+    splits: [Split; 2],
+    pair_ledgers: Vec<StepDissipation>,
+    gather_outcomes: Vec<(f64, bool)>,
+}
 
-impl PartialEq for PassSplits {
+impl PartialEq for PassScratch {
     fn eq(&self, _: &Self) -> bool {
         true
     }
@@ -266,17 +273,6 @@ fn body_chunks(member_start: &[u32]) -> Vec<u32> {
     }
     bounds.push(bodies as u32);
     bounds
-}
-
-/// `items` cut at `bounds` (as made by [`body_chunks`]) into disjoint mutable ranges.
-fn split_at_bounds<'a, T>(mut items: &'a mut [T], bounds: &[u32]) -> Vec<&'a mut [T]> {
-    let mut parts = Vec::with_capacity(bounds.len());
-    for w in bounds.windows(2) {
-        let (head, tail) = std::mem::take(&mut items).split_at_mut((w[1] - w[0]) as usize);
-        parts.push(head);
-        items = tail;
-    }
-    parts
 }
 
 /// Why a simulation could not be built.
@@ -492,7 +488,7 @@ impl Simulation {
             body_chunks: chunk_bounds,
             pair_chunk_order: Vec::new(),
             gather_needs: Needs::default(),
-            splits: PassSplits::default(),
+            scratch: PassScratch::default(),
             next: DiscKinematics::default(),
             rebuild_due: false,
         };
@@ -850,35 +846,34 @@ impl Simulation {
         };
         let laws = &self.laws;
         let links = self.links.len();
+        let link_chunks = links.div_ceil(CHUNK);
+        let contacts = self.contacts.len();
         let pair_forces = Scatter::new(&mut self.last_pair_forces);
-        let link_chunks = self.links.chunks_mut(CHUNK).enumerate().map(|(k, pairs)| {
-            let slots = k * CHUNK..k * CHUNK + pairs.len();
-            // SAFETY: a chunk of pairs gets the force slots of its own pairs, disjoint from
-            // the others'; the force gather reads them only once the chunk has finished
-            // (`gather_needs`).
-            PairChunk::Links(pairs, unsafe { pair_forces.slice_mut(slots) })
-        });
-        let contact_chunks = self
-            .contacts
-            .chunks_mut(CHUNK)
-            .enumerate()
-            .map(|(k, pairs)| {
-                let first = links + k * CHUNK;
-                let slots = first..first + pairs.len();
-                // SAFETY: as for the links.
-                PairChunk::Contacts(pairs, unsafe { pair_forces.slice_mut(slots) })
-            });
-        let mut chunks: Vec<Option<PairChunk>> =
-            link_chunks.chain(contact_chunks).map(Some).collect();
-        let pair_work: Vec<PairChunk> = self
-            .pair_chunk_order
-            .iter()
-            .map(|&k| {
-                chunks[k as usize]
-                    .take()
-                    .expect("the chunk order is a permutation")
-            })
-            .collect();
+        let all_links = Scatter::new(&mut self.links);
+        let all_contacts = Scatter::new(&mut self.contacts);
+        let order = &self.pair_chunk_order;
+        // Chunk `order[w]` of pairs, with their force slots: the pair forces' item `w`.
+        let pair_chunk = |w: usize| {
+            let k = order[w] as usize;
+            // SAFETY: the pass runs each item once, and `order` is a permutation of the
+            // chunks, so each run of pairs and of force slots goes to one item; the force
+            // gather reads the slots only once the chunk has finished (`gather_needs`).
+            let chunk = unsafe {
+                if k < link_chunks {
+                    let pairs = k * CHUNK..links.min((k + 1) * CHUNK);
+                    PairChunk::Links(
+                        all_links.slice_mut(pairs.clone()),
+                        pair_forces.slice_mut(pairs),
+                    )
+                } else {
+                    let c = k - link_chunks;
+                    let pairs = c * CHUNK..contacts.min((c + 1) * CHUNK);
+                    let slots = links + pairs.start..links + pairs.end;
+                    PairChunk::Contacts(all_contacts.slice_mut(pairs), pair_forces.slice_mut(slots))
+                }
+            };
+            chunk.advance(laws, &kin)
+        };
 
         // Resultants per body, summing each disc's pairs in adjacency order.
         let alpha = self.params.numerics.local_damping;
@@ -895,19 +890,24 @@ impl Simulation {
         let next_spins = Scatter::new(&mut self.next.spins);
         let next_speed = self.drive.speed(next_start + 0.5 * dt);
         self.bodies[self.top_body as usize].velocity = DVec2::new(0.0, -next_speed);
-        let body_work: Vec<BodyRange> = split_at_bounds(&mut self.bodies, bounds)
-            .into_iter()
-            .zip(split_at_bounds(&mut self.body_force, bounds))
-            .zip(split_at_bounds(&mut self.body_torque, bounds))
-            .zip(&bounds[..bounds.len() - 1])
-            .map(|(((bodies, forces), torques), &first)| BodyRange {
-                first: first as usize,
-                bodies,
-                forces,
-                torques,
-            })
-            .collect();
-        let gather = |range: BodyRange| {
+        let all_bodies = Scatter::new(&mut self.bodies);
+        let all_forces = Scatter::new(&mut self.body_force);
+        let all_torques = Scatter::new(&mut self.body_torque);
+        // Body range `r` and its resultants: the force gather's item `r`.
+        let body_range = |r: usize| {
+            let bodies = bounds[r] as usize..bounds[r + 1] as usize;
+            // SAFETY: the pass runs each item once, and the ranges are disjoint.
+            unsafe {
+                BodyRange {
+                    first: bodies.start,
+                    bodies: all_bodies.slice_mut(bodies.clone()),
+                    forces: all_forces.slice_mut(bodies.clone()),
+                    torques: all_torques.slice_mut(bodies),
+                }
+            }
+        };
+        let gather = |r: usize| {
+            let range = body_range(r);
             let mut damping = 0.0;
             let mut moved = false;
             let bodies = range.bodies.iter_mut().zip(range.forces).zip(range.torques);
@@ -977,20 +977,27 @@ impl Simulation {
             }
             (damping, moved)
         };
-        let (pair_parts, body_parts) = team.map_then(
-            &mut self.splits.0,
-            pair_work,
-            |chunk| chunk.advance(laws, &kin),
-            body_work,
+        let scratch = &mut self.scratch;
+        scratch
+            .pair_ledgers
+            .resize(order.len(), StepDissipation::default());
+        scratch
+            .gather_outcomes
+            .resize(bounds.len() - 1, (0.0, false));
+        team.fill_then(
+            &mut scratch.splits,
+            &mut scratch.pair_ledgers,
+            pair_chunk,
+            &mut scratch.gather_outcomes,
             &self.gather_needs,
             gather,
         );
         let mut step = StepDissipation::default();
-        for p in &pair_parts {
+        for p in &scratch.pair_ledgers {
             step.add(p);
         }
         self.rebuild_due = false;
-        for (damping, moved) in body_parts {
+        for &(damping, moved) in &scratch.gather_outcomes {
             step.damping += damping;
             self.rebuild_due |= moved;
         }

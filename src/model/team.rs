@@ -6,16 +6,16 @@
 //! its helpers (other threads of the current rayon pool) spinning between passes, for as
 //! long as [`Team::with_pool_threads`] runs.
 //!
-//! A pass is a [`Team::map`] over a list of work items, or a [`Team::map_then`] over two
-//! lists, where an item of the second may start as soon as the items of the first that it
-//! names have finished. Each member of the team starts on a run of the items of its own
-//! and, once that is done, takes what is left of the others' runs (see
+//! A pass is a [`Team::map`] over a list of work items, or a [`Team::fill_then`] over two
+//! numbered lists of items, where an item of the second may start as soon as the items of
+//! the first that it names have finished. Each member of the team starts on a run of the
+//! items of its own and, once that is done, takes what is left of the others' runs (see
 //! `Shared::take_and_run`), so no member waits while work is left, and the members touch
-//! each other's counters only near the end of a pass. Where a repeated pass
-//! divides its items is remembered (a [`Split`]), so each thread keeps working on the same
-//! region of the specimen. The item, not the thread, decides what is computed, and the
-//! results come back in item order: an answer never depends on how many threads took part.
-//! The lead takes items too, so a pass finishes even if a helper never turns up.
+//! each other's counters only near the end of a pass. Where a repeated pass divides its
+//! items is remembered (a [`Split`]), so each thread keeps working on the same region of
+//! the specimen. The item, not the thread, decides what is computed, and each item's result
+//! goes to its own place in item order: an answer never depends on how many threads took
+//! part. The lead takes items too, so a pass finishes even if a helper never turns up.
 
 use std::any::Any;
 use std::cell::UnsafeCell;
@@ -34,7 +34,7 @@ const SPINS_BEFORE_YIELD: u32 = 1 << 12;
 const IDLE_LIMIT: Duration = Duration::from_millis(20);
 /// Lowest bit of [`Shared::state`]: the present pass still takes helpers.
 const OPEN: u64 = 1;
-/// Most stages a pass can have: [`Team::map_then`] runs two passes as one.
+/// Most stages a pass can have: [`Team::fill_then`] runs two passes as one.
 const STAGES: usize = 2;
 
 /// The threads that run the passes of a batch of steps; see the module documentation.
@@ -92,23 +92,27 @@ impl Team {
         items.into_results()
     }
 
-    /// Two passes as one: `f` on every item of `first` and `g` on every item of `second`,
-    /// where second item `b` runs only once the first items `needs.of(b)` have finished; the
-    /// results of each in item order. A member that has run out of first items goes on with
-    /// its share of the second items, each of which waits only for the first items it
-    /// needs, instead of waiting for the others to finish the whole first pass. `splits` are the two passes' [`Split`]s (see [`Team::map`], whose rules
-    /// for `f` and `g` hold here too).
+    /// Two passes as one: `first[a] = f(a)` for every item `a` of the first and
+    /// `second[b] = g(b)` for every item `b` of the second, where second item `b` runs only
+    /// once the first items `needs.of(b)` have finished. The items are indices: `f` and `g`
+    /// find their own data, so a pass repeated every step builds nothing and allocates
+    /// nothing but one flag per first item. A member that has run out of first items goes on
+    /// with its share of the second items, each of which waits only for the first items it
+    /// needs, instead of waiting for the others to finish the whole first pass. `splits` are
+    /// the two passes' [`Split`]s (see [`Team::map`], whose rules for `f` and `g` hold here
+    /// too). An item that panics leaves its result as it was, and the panic is raised again
+    /// on the calling thread once the pass is over.
     ///
     /// Panics unless `needs` has one list per second item, naming first items only.
-    pub fn map_then<A: Send, RA: Send, B: Send, RB: Send>(
+    pub fn fill_then<RA: Copy + Send + Sync, RB: Copy + Send + Sync>(
         &self,
         splits: &mut [Split; 2],
-        first: Vec<A>,
-        f: impl Fn(A) -> RA + Sync,
-        second: Vec<B>,
+        first: &mut [RA],
+        f: impl Fn(usize) -> RA + Sync,
+        second: &mut [RB],
         needs: &Needs,
-        g: impl Fn(B) -> RB + Sync,
-    ) -> (Vec<RA>, Vec<RB>) {
+        g: impl Fn(usize) -> RB + Sync,
+    ) {
         assert_eq!(
             needs.len(),
             second.len(),
@@ -118,20 +122,33 @@ impl Team {
             needs.largest.is_none_or(|a| (a as usize) < first.len()),
             "needs name first items only"
         );
-        let total = first.len() + second.len();
+        let (first_len, second_len) = (first.len(), second.len());
         let shared = match &self.shared {
-            Some(shared) if total > 1 && total <= u32::MAX as usize => shared,
+            Some(shared)
+                if first_len + second_len > 1 && first_len + second_len <= u32::MAX as usize =>
+            {
+                shared
+            }
             _ => {
-                let first = first.into_iter().map(f).collect();
-                return (first, second.into_iter().map(g).collect());
+                first
+                    .iter_mut()
+                    .enumerate()
+                    .for_each(|(a, out)| *out = f(a));
+                second
+                    .iter_mut()
+                    .enumerate()
+                    .for_each(|(b, out)| *out = g(b));
+                return;
             }
         };
-        let (first, second) = (Items::new(first), Items::new(second));
-        let first_len = first.len();
+        let (first, second) = (Scatter::new(first), Scatter::new(second));
         let finished: Vec<AtomicBool> = (0..first_len).map(|_| AtomicBool::new(false)).collect();
         let run = |k: usize| {
             if k < first_len {
-                first.run(k, &f, &shared.panic);
+                if let Some(result) = catch_panic(|| f(k), &shared.panic) {
+                    // SAFETY: item `k` runs once per pass, and only it writes result `k`.
+                    unsafe { first.write(k, result) };
+                }
                 // Also after a panic, so that no second item waits for ever.
                 finished[k].store(true, Ordering::Release);
             } else {
@@ -142,16 +159,33 @@ impl Team {
                     // Acquire: what item `a` wrote is visible to item `b`.
                     wait_until(|| finished[a as usize].load(Ordering::Acquire));
                 }
-                second.run(b, &g, &shared.panic);
+                if let Some(result) = catch_panic(|| g(b), &shared.panic) {
+                    // SAFETY: as for the first items.
+                    unsafe { second.write(b, result) };
+                }
             }
         };
         let [first_split, second_split] = splits;
         shared.run_pass(
             &run,
-            &mut [(first_len, first_split), (second.len(), second_split)],
+            &mut [(first_len, first_split), (second_len, second_split)],
         );
         shared.raise_panic();
-        (first.into_results(), second.into_results())
+    }
+}
+
+/// `work()`, or `None` if it panicked; the first panic of a pass is kept in `panic` instead
+/// of unwinding.
+fn catch_panic<R>(
+    work: impl FnOnce() -> R,
+    panic: &Mutex<Option<Box<dyn Any + Send>>>,
+) -> Option<R> {
+    match panic::catch_unwind(AssertUnwindSafe(work)) {
+        Ok(result) => Some(result),
+        Err(payload) => {
+            lock(panic).get_or_insert(payload);
+            None
+        }
     }
 }
 
@@ -186,12 +220,9 @@ impl<T, R> Items<T, R> {
     fn run(&self, k: usize, f: &impl Fn(T) -> R, panic: &Mutex<Option<Box<dyn Any + Send>>>) {
         // SAFETY: item `k` of this pass is taken and stored by one thread only.
         let item = unsafe { self.inputs[k].take() };
-        match panic::catch_unwind(AssertUnwindSafe(|| f(item))) {
+        if let Some(result) = catch_panic(|| f(item), panic) {
             // SAFETY: as above.
-            Ok(result) => unsafe { self.outputs[k].put(result) },
-            Err(payload) => {
-                lock(panic).get_or_insert(payload);
-            }
+            unsafe { self.outputs[k].put(result) };
         }
     }
 
@@ -207,7 +238,7 @@ impl<T, R> Items<T, R> {
 }
 
 /// For each item of a second pass, the items of the first that it needs (see
-/// [`Team::map_then`]).
+/// [`Team::fill_then`]).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Needs {
     start: Vec<u32>,
@@ -490,7 +521,7 @@ fn take(owned: &AtomicU64, side: Side) -> Option<usize> {
 }
 
 /// A slice that the members of a pass write into, each at indices no other member touches
-/// during the pass; in a pass of two stages ([`Team::map_then`]), what a first item wrote
+/// during the pass; in a pass of two stages ([`Team::fill_then`]), what a first item wrote
 /// is read by the second items that need it.
 pub struct Scatter<'a, T> {
     start: NonNull<T>,
@@ -498,28 +529,18 @@ pub struct Scatter<'a, T> {
     _slice: PhantomData<&'a mut [T]>,
 }
 
-// SAFETY: writes go to indices one thread owns (the contract of `write`), so sharing the
-// pointer is sharing `&mut` access to disjoint elements; reads of an element come after its
-// writes have ended (the contract of `get`).
+// SAFETY: writes go to indices one thread owns (the contracts of `write` and `slice_mut`),
+// so sharing the pointer is sharing `&mut` access to disjoint elements; reads of an element
+// come after its writes have ended (the contract of `get`).
 unsafe impl<T: Send + Sync> Sync for Scatter<'_, T> {}
 
-impl<'a, T: Copy> Scatter<'a, T> {
+impl<'a, T> Scatter<'a, T> {
     pub fn new(slice: &'a mut [T]) -> Self {
         Scatter {
             start: NonNull::from(&mut *slice).cast(),
             len: slice.len(),
             _slice: PhantomData,
         }
-    }
-
-    /// Stores `value` at `i`.
-    ///
-    /// # Safety
-    /// No other thread may read or write element `i` while this `Scatter` exists.
-    pub unsafe fn write(&self, i: usize, value: T) {
-        assert!(i < self.len, "index {i} out of a slice of {}", self.len);
-        // SAFETY: in bounds, and exclusive by the caller's promise.
-        unsafe { self.start.as_ptr().add(i).write(value) };
     }
 
     /// Elements `range` as a slice of their own.
@@ -536,6 +557,18 @@ impl<'a, T: Copy> Scatter<'a, T> {
         // SAFETY: in bounds, and exclusive by the caller's promise.
         unsafe { std::slice::from_raw_parts_mut(self.start.as_ptr().add(range.start), range.len()) }
     }
+}
+
+impl<T: Copy> Scatter<'_, T> {
+    /// Stores `value` at `i`.
+    ///
+    /// # Safety
+    /// No other thread may read or write element `i` while this `Scatter` exists.
+    pub unsafe fn write(&self, i: usize, value: T) {
+        assert!(i < self.len, "index {i} out of a slice of {}", self.len);
+        // SAFETY: in bounds, and exclusive by the caller's promise.
+        unsafe { self.start.as_ptr().add(i).write(value) };
+    }
 
     /// The element at `i`, without a bounds check in release builds (the hot loop of the
     /// force gather reads one per pair and disc).
@@ -543,7 +576,7 @@ impl<'a, T: Copy> Scatter<'a, T> {
     /// # Safety
     /// `i` must be in bounds. No thread may write element `i` while the reference lives, and
     /// its last write must happen before this call (as a first item's writes happen before
-    /// the second items that need it in [`Team::map_then`]).
+    /// the second items that need it in [`Team::fill_then`]).
     pub unsafe fn get(&self, i: usize) -> &T {
         debug_assert!(i < self.len, "index {i} out of a slice of {}", self.len);
         // SAFETY: in bounds and not written now, by the caller's promise.
@@ -668,7 +701,7 @@ mod tests {
     }
 
     #[test]
-    fn map_then_runs_second_items_after_the_first_items_they_need() {
+    fn fill_then_runs_second_items_after_the_first_items_they_need() {
         // Second item `b` needs the first items that face it from the other end, so that on
         // two or more threads it mostly waits for another member's work.
         const FIRST: usize = 41;
@@ -679,14 +712,15 @@ mod tests {
         let pool = pool(3);
         let mut slots = vec![0u64; FIRST * SLOTS];
         let mut splits = [Split::default(), Split::default()];
+        let (mut first, mut second) = ([usize::MAX; FIRST], [(0, 0); SECOND]);
         pool.install(|| {
             Team::with_pool_threads(|team| {
                 for pass in 1..=500u64 {
                     let written = Scatter::new(&mut slots);
-                    let (first, second) = team.map_then(
+                    team.fill_then(
                         &mut splits,
-                        (0..FIRST).collect(),
-                        |a: usize| {
+                        &mut first,
+                        |a| {
                             // Some work, so that the members overlap.
                             (0..500).for_each(|k| {
                                 std::hint::black_box(k);
@@ -697,9 +731,9 @@ mod tests {
                             }
                             a
                         },
-                        (0..SECOND).collect(),
+                        &mut second,
                         &needs,
-                        |b: usize| {
+                        |b| {
                             let mut sum = 0;
                             for a in needs_of(b) {
                                 for s in 0..SLOTS {
@@ -710,14 +744,14 @@ mod tests {
                             (b, sum)
                         },
                     );
-                    assert_eq!(first, (0..FIRST).collect::<Vec<_>>());
+                    assert!(first.iter().enumerate().all(|(a, &r)| r == a));
                     let expected: Vec<(usize, u64)> = (0..SECOND)
                         .map(|b| {
                             let sum: u64 = needs_of(b).map(|a| pass * 1000 + a as u64).iter().sum();
                             (b, SLOTS as u64 * sum)
                         })
                         .collect();
-                    assert_eq!(second, expected, "pass {pass}");
+                    assert_eq!(second.to_vec(), expected, "pass {pass}");
                 }
             })
         });
@@ -728,34 +762,44 @@ mod tests {
         let pool = pool(2);
         let needs = Needs::from_lists((0..8u32).map(|b| [b]));
         let ran = AtomicUsize::new(0);
+        let (mut first, mut second) = ([0usize; 8], [usize::MAX; 8]);
         let outcome = pool.install(|| {
             panic::catch_unwind(AssertUnwindSafe(|| {
                 Team::with_pool_threads(|team| {
-                    team.map_then(
+                    team.fill_then(
                         &mut [Split::default(), Split::default()],
-                        (0..8).collect(),
-                        |a: usize| assert_ne!(a, 3, "first item 3 fails"),
-                        (0..8).collect(),
+                        &mut first,
+                        |a| {
+                            assert_ne!(a, 3, "first item 3 fails");
+                            a + 1
+                        },
+                        &mut second,
                         &needs,
-                        |_: usize| ran.fetch_add(1, Ordering::SeqCst),
+                        |b| {
+                            ran.fetch_add(1, Ordering::SeqCst);
+                            b
+                        },
                     )
                 })
             }))
         });
         assert!(outcome.is_err());
         assert_eq!(ran.load(Ordering::SeqCst), 8);
+        // The failed item's result is left as it was; every other one is stored.
+        assert_eq!(first, [1, 2, 3, 0, 5, 6, 7, 8]);
+        assert_eq!(second, [0, 1, 2, 3, 4, 5, 6, 7]);
     }
 
     #[test]
     #[should_panic(expected = "one list of needs per second item")]
-    fn map_then_refuses_needs_that_do_not_fit_the_items() {
-        Team::solo().map_then(
+    fn fill_then_refuses_needs_that_do_not_fit_the_items() {
+        Team::solo().fill_then(
             &mut [Split::default(), Split::default()],
-            vec![1, 2],
-            |a: i32| a,
-            vec![1, 2, 3],
+            &mut [0; 2],
+            |a| a,
+            &mut [0; 3],
             &Needs::from_lists([[0u32], [1]]),
-            |b: i32| b,
+            |b| b,
         );
     }
 
@@ -792,19 +836,20 @@ mod tests {
                     .iter()
                     .sum();
                 let needs = Needs::from_lists([[1u32, 0], [2, 1]]);
-                let both = team.map_then(
+                let (mut first, mut second) = ([0; 3], [0; 2]);
+                team.fill_then(
                     &mut [Split::default(), Split::default()],
-                    vec![1, 2, 3],
-                    |a: u64| a * 10,
-                    vec![4, 5],
+                    &mut first,
+                    |a| a * 10,
+                    &mut second,
                     &needs,
-                    |b: u64| b,
+                    |b| b + 4,
                 );
-                (sum, both)
+                (sum, (first, second))
             })
         });
         tx.send(()).unwrap();
         assert_eq!(sum, 55);
-        assert_eq!(both, (vec![10, 20, 30], vec![4, 5]));
+        assert_eq!(both, ([0, 10, 20], [4, 5]));
     }
 }
