@@ -1544,6 +1544,62 @@ mod tests {
     }
 
     #[test]
+    fn each_pair_chunk_of_the_pass_advances_its_own_pairs_into_their_own_slots() {
+        // The default specimen, for several chunks of contacts as well as of links.
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/mdc19.toml");
+        let config = Config::load(&path).unwrap();
+        let mut sim = Simulation::new(&config.to_params(), config.seed).unwrap();
+        sim.advance(300);
+        // A step that starts with a contact rebuild would change the pairs under test.
+        for _ in 0..100 {
+            if !sim.rebuild_due {
+                break;
+            }
+            sim.advance(1);
+        }
+        assert!(
+            !sim.rebuild_due,
+            "no step without a rebuild within 100 steps"
+        );
+        let before = sim.clone();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        pool.install(|| sim.advance(1));
+        assert!(
+            before.links.len() > CHUNK && before.contacts.len() > CHUNK,
+            "the test needs several chunks of links and of contacts"
+        );
+        // Each pair advanced on its own, at the places the step started from.
+        let kin = Kinematics {
+            positions: &before.next.positions,
+            velocities: &before.next.velocities,
+            spins: &before.next.spins,
+            radius: before.radius,
+            dt: before.dt,
+        };
+        let mut ledger = StepDissipation::default();
+        for (k, link) in before.links.iter().enumerate() {
+            let mut link = *link;
+            let force = link.advance(&before.laws.link[link.kind as usize], &kin, &mut ledger);
+            assert_eq!(link, sim.links[k], "link {k}");
+            assert_eq!(force, sim.last_pair_forces[k], "force slot of link {k}");
+        }
+        for (k, contact) in before.contacts.iter().enumerate() {
+            let mut contact = *contact;
+            let law = &before.laws.contact[contact.law as usize];
+            let force = contact.advance(law, &kin, &mut ledger);
+            let slot = before.links.len() + k;
+            assert_eq!(contact, sim.contacts[k], "contact {k}");
+            assert_eq!(
+                force, sim.last_pair_forces[slot],
+                "force slot of contact {k}"
+            );
+        }
+    }
+
+    #[test]
     fn discs_placed_by_the_force_gather_match_a_serial_placement() {
         let mut sim = smoke();
         sim.advance(300);
