@@ -88,6 +88,27 @@ pub struct Kinematics<'a> {
     pub dt: f64,
 }
 
+impl Kinematics<'_> {
+    /// Asks the processor to bring disc `j`'s position, velocity and spin into its cache
+    /// ahead of their use. A hint only: it changes no value, whatever `j` is.
+    #[inline(always)]
+    pub fn prefetch(&self, j: usize) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            // SAFETY: a prefetch reads nothing the program can see and never faults, and
+            // the addresses are only computed (wrapping), never dereferenced.
+            unsafe {
+                _mm_prefetch::<_MM_HINT_T0>(self.positions.as_ptr().wrapping_add(j).cast());
+                _mm_prefetch::<_MM_HINT_T0>(self.velocities.as_ptr().wrapping_add(j).cast());
+                _mm_prefetch::<_MM_HINT_T0>(self.spins.as_ptr().wrapping_add(j).cast());
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = j;
+    }
+}
+
 impl Link {
     pub fn new(i: u32, j: u32, kind: LinkKind) -> Self {
         Link {

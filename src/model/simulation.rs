@@ -236,18 +236,47 @@ impl PairChunk<'_> {
         };
         let mut ledger = StepDissipation::default();
         match self {
-            PairChunk::Links(links, forces) => {
-                for (link, force) in links.iter_mut().zip(forces) {
-                    *force = link.advance(&laws.link[link.kind as usize], kin, &mut ledger);
-                }
-            }
-            PairChunk::Contacts(contacts, forces) => {
-                for (c, force) in contacts.iter_mut().zip(forces) {
-                    *force = c.advance(&laws.contact[c.law as usize], kin, &mut ledger);
-                }
-            }
+            PairChunk::Links(links, forces) => advance_pairs(
+                links,
+                forces,
+                kin,
+                |link| link.j,
+                |link| link.advance(&laws.link[link.kind as usize], kin, &mut ledger),
+            ),
+            PairChunk::Contacts(contacts, forces) => advance_pairs(
+                contacts,
+                forces,
+                kin,
+                |c| c.j,
+                |c| c.advance(&laws.contact[c.law as usize], kin, &mut ledger),
+            ),
         }
         ledger
+    }
+}
+
+/// How many pairs ahead the pair kernels prefetch the second disc of a pair.
+const PREFETCH_AHEAD: usize = 4;
+
+/// `forces[k] = advance(&mut pairs[k])` for every pair, in order, prefetching the second
+/// disc (`second_disc`) of the pair [`PREFETCH_AHEAD`] places on. A run's pairs are sorted
+/// by their first disc, whose data the processor then streams by itself, but the second
+/// discs are scattered, and at the edge of a thread's region of the specimen they were
+/// last written by the other thread: fetched early, they are there when the kernel needs
+/// them.
+fn advance_pairs<P>(
+    pairs: &mut [P],
+    forces: &mut [PairForce],
+    kin: &Kinematics,
+    second_disc: impl Fn(&P) -> u32,
+    mut advance: impl FnMut(&mut P) -> PairForce,
+) {
+    let forces = &mut forces[..pairs.len()];
+    for k in 0..pairs.len() {
+        if let Some(ahead) = pairs.get(k + PREFETCH_AHEAD) {
+            kin.prefetch(second_disc(ahead) as usize);
+        }
+        forces[k] = advance(&mut pairs[k]);
     }
 }
 
