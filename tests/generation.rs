@@ -86,3 +86,47 @@ fn same_seed_same_specimen_other_seed_other_specimen() {
     assert_eq!(a, b);
     assert_ne!(a.materials, c.materials);
 }
+
+#[test]
+fn a_particles_discs_are_numbered_together_and_everything_else_in_lattice_order() {
+    let config = itsdem::config::Config::load(&common::repo_path("configs/mdc19.toml")).unwrap();
+    let params = config.to_params();
+    let s = generate(&params, 1).unwrap();
+    let sites = hex_lattice(
+        params.specimen.diameter_m / 2.0,
+        params.specimen.disc_diameter_m,
+    );
+    let site_of = |i: usize| {
+        sites
+            .iter()
+            .position(|p| *p == s.positions[i])
+            .expect("a specimen disc sits on a lattice site")
+    };
+    let specimen_discs = s
+        .materials
+        .iter()
+        .filter(|m| **m != Material::Steel)
+        .count();
+    // Each particle's discs: one unbroken run of numbers, in lattice order.
+    for p in 0..s.particles {
+        let discs: Vec<usize> = (0..specimen_discs)
+            .filter(|&i| s.particle_of[i] == Some(p))
+            .collect();
+        assert!(!discs.is_empty(), "particle {p} has no disc");
+        assert_eq!(
+            discs.last().unwrap() - discs[0] + 1,
+            discs.len(),
+            "particle {p}'s discs are not numbered together"
+        );
+        assert!(discs.windows(2).all(|w| site_of(w[0]) < site_of(w[1])));
+    }
+    // Taking each body's first disc, the bodies follow the lattice order.
+    let firsts: Vec<usize> = (0..specimen_discs)
+        .filter(|&i| {
+            i == 0 || s.particle_of[i].is_none() || s.particle_of[i] != s.particle_of[i - 1]
+        })
+        .map(site_of)
+        .collect();
+    assert!(firsts.windows(2).all(|w| w[0] < w[1]));
+    assert!(s.particles > 100, "the test needs many particles");
+}

@@ -208,16 +208,31 @@ pub fn generate(params: &ModelParams, seed: u64) -> Result<Specimen, GenerationE
         removed[s] = true;
     }
 
+    // Discs in lattice order, except that a particle's discs follow each other from its
+    // first one on: a body's discs then lie together in memory, so the threads that step
+    // neighbouring regions of the specimen share few cache lines.
+    let mut sites_of: Vec<Vec<usize>> = vec![Vec::new(); particles.len()];
+    for (s, p) in particle_of.iter().enumerate() {
+        if let Some(k) = p {
+            sites_of[*k as usize].push(s);
+        }
+    }
+    let mut disc_sites = Vec::with_capacity(sites.len());
+    for s in 0..sites.len() {
+        match particle_of[s] {
+            Some(k) => disc_sites.append(&mut sites_of[k as usize]),
+            None if !removed[s] => disc_sites.push(s),
+            None => {}
+        }
+    }
+
     // Renumber particles densely, in order of first appearance.
     let mut renumber: Vec<Option<u32>> = vec![None; particles.len()];
     let mut particle_count = 0u32;
     let mut positions = Vec::with_capacity(sites.len());
     let mut materials = Vec::with_capacity(sites.len());
     let mut disc_particle = Vec::with_capacity(sites.len());
-    for s in 0..sites.len() {
-        if removed[s] {
-            continue;
-        }
+    for &s in &disc_sites {
         positions.push(sites[s]);
         match particle_of[s] {
             Some(k) => {
@@ -246,7 +261,14 @@ pub fn generate(params: &ModelParams, seed: u64) -> Result<Specimen, GenerationE
     let mut band: Vec<u32> = (0..specimen_discs as u32)
         .filter(|&i| positions[i as usize].y.abs() <= d)
         .collect();
-    band.sort_by(|&a, &b| positions[a as usize].x.total_cmp(&positions[b as usize].x));
+    // Discs at the same x in order of their lattice sites.
+    band.sort_by(|&a, &b| {
+        let site = |i: u32| disc_sites[i as usize];
+        positions[a as usize]
+            .x
+            .total_cmp(&positions[b as usize].x)
+            .then(site(a).cmp(&site(b)))
+    });
     let gauge = band.len().min(3);
     let left_gauge = band[..gauge].to_vec();
     let right_gauge = band[band.len() - gauge..].to_vec();
