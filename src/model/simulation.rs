@@ -8,6 +8,8 @@
 //! runs over fixed-size chunks combined in chunk order. The result does not depend on the
 //! number of threads.
 
+use std::ops::Range;
+
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
 
@@ -277,6 +279,55 @@ fn advance_pairs<P>(
             kin.prefetch(second_disc(ahead) as usize);
         }
         forces[k] = advance(&mut pairs[k]);
+    }
+}
+
+/// How the force slots, one per link and then one per contact, are cut into chunks of
+/// [`CHUNK`] pairs: the links' chunks are numbered first, then the contacts'. The pair
+/// forces of a step and the list of what each body range waits for (`gather_needs`) both
+/// use this one numbering.
+#[derive(Clone, Copy)]
+struct PairChunking {
+    links: usize,
+    contacts: usize,
+}
+
+/// The list a chunk's pairs come from.
+enum PairList {
+    Links,
+    Contacts,
+}
+
+impl PairChunking {
+    fn link_chunks(self) -> usize {
+        self.links.div_ceil(CHUNK)
+    }
+
+    fn len(self) -> usize {
+        self.link_chunks() + self.contacts.div_ceil(CHUNK)
+    }
+
+    /// The chunk that holds force slot `slot`.
+    fn of_slot(self, slot: usize) -> usize {
+        if slot < self.links {
+            slot / CHUNK
+        } else {
+            self.link_chunks() + (slot - self.links) / CHUNK
+        }
+    }
+
+    /// Chunk `k`: the list its pairs come from, their indices in that list, and their force
+    /// slots.
+    fn pairs(self, k: usize) -> (PairList, Range<usize>, Range<usize>) {
+        if k < self.link_chunks() {
+            let pairs = k * CHUNK..self.links.min((k + 1) * CHUNK);
+            (PairList::Links, pairs.clone(), pairs)
+        } else {
+            let c = k - self.link_chunks();
+            let pairs = c * CHUNK..self.contacts.min((c + 1) * CHUNK);
+            let slots = self.links + pairs.start..self.links + pairs.end;
+            (PairList::Contacts, pairs, slots)
+        }
     }
 }
 
@@ -817,6 +868,13 @@ impl Simulation {
         self.built_at = self.positions.clone();
     }
 
+    fn pair_chunking(&self) -> PairChunking {
+        PairChunking {
+            links: self.links.len(),
+            contacts: self.contacts.len(),
+        }
+    }
+
     /// One force slot per link, then per contact, and per disc the slots of its links, then
     /// those of its contacts, each in list order.
     fn derive_pair_slots(&mut self) {
@@ -825,9 +883,13 @@ impl Simulation {
         self.pair_adjacency = Adjacency::build(self.positions.len(), links.chain(contacts));
         self.last_pair_forces
             .resize(self.links.len() + self.contacts.len(), PairForce::default());
-        let link_starts = self.links.iter().step_by(CHUNK).map(|l| l.i);
-        let contact_starts = self.contacts.iter().step_by(CHUNK).map(|c| c.i);
-        let starts: Vec<u32> = link_starts.chain(contact_starts).collect();
+        let chunking = self.pair_chunking();
+        let starts: Vec<u32> = (0..chunking.len())
+            .map(|k| match chunking.pairs(k) {
+                (PairList::Links, pairs, _) => self.links[pairs.start].i,
+                (PairList::Contacts, pairs, _) => self.contacts[pairs.start].i,
+            })
+            .collect();
         let mut order: Vec<u32> = (0..starts.len() as u32).collect();
         order.sort_by_key(|&k| starts[k as usize]);
         let mut handed_out_as = vec![0u32; order.len()];
@@ -836,15 +898,6 @@ impl Simulation {
         }
         self.pair_chunk_order = order;
 
-        let links = self.links.len();
-        let link_chunks = links.div_ceil(CHUNK);
-        let chunk_of = |slot: usize| {
-            if slot < links {
-                slot / CHUNK
-            } else {
-                link_chunks + (slot - links) / CHUNK
-            }
-        };
         let member_start = &self.member_start;
         let pair_adjacency = &self.pair_adjacency;
         self.gather_needs = Needs::from_lists(self.body_chunks.windows(2).map(|range| {
@@ -853,7 +906,7 @@ impl Simulation {
             let mut needs: Vec<u32> = self.members[discs]
                 .iter()
                 .flat_map(|&disc| pair_adjacency.of(disc as usize))
-                .map(|&e| handed_out_as[chunk_of((e >> 1) as usize)])
+                .map(|&e| handed_out_as[chunking.of_slot((e >> 1) as usize)])
                 .collect();
             needs.sort_unstable();
             needs.dedup();
@@ -874,31 +927,26 @@ impl Simulation {
             dt: self.dt,
         };
         let laws = &self.laws;
-        let links = self.links.len();
-        let link_chunks = links.div_ceil(CHUNK);
-        let contacts = self.contacts.len();
+        let chunking = self.pair_chunking();
         let pair_forces = Scatter::new(&mut self.last_pair_forces);
         let all_links = Scatter::new(&mut self.links);
         let all_contacts = Scatter::new(&mut self.contacts);
         let order = &self.pair_chunk_order;
         // Chunk `order[w]` of pairs, with their force slots: the pair forces' item `w`.
         let pair_chunk = |w: usize| {
-            let k = order[w] as usize;
+            let (list, pairs, slots) = chunking.pairs(order[w] as usize);
             // SAFETY: the pass runs each item once, and `order` is a permutation of the
             // chunks, so each run of pairs and of force slots goes to one item; the force
             // gather reads the slots only once the chunk has finished (`gather_needs`).
             let chunk = unsafe {
-                if k < link_chunks {
-                    let pairs = k * CHUNK..links.min((k + 1) * CHUNK);
-                    PairChunk::Links(
-                        all_links.slice_mut(pairs.clone()),
-                        pair_forces.slice_mut(pairs),
-                    )
-                } else {
-                    let c = k - link_chunks;
-                    let pairs = c * CHUNK..contacts.min((c + 1) * CHUNK);
-                    let slots = links + pairs.start..links + pairs.end;
-                    PairChunk::Contacts(all_contacts.slice_mut(pairs), pair_forces.slice_mut(slots))
+                match list {
+                    PairList::Links => {
+                        PairChunk::Links(all_links.slice_mut(pairs), pair_forces.slice_mut(slots))
+                    }
+                    PairList::Contacts => PairChunk::Contacts(
+                        all_contacts.slice_mut(pairs),
+                        pair_forces.slice_mut(slots),
+                    ),
                 }
             };
             chunk.advance(laws, &kin)
@@ -1510,10 +1558,17 @@ mod tests {
     use super::*;
     use crate::config::Config;
 
-    fn smoke() -> Simulation {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml");
+    /// The specimen of the shipped config `name` (e.g. "smoke.toml"), at rest.
+    fn shipped(name: &str) -> Simulation {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("configs")
+            .join(name);
         let config = Config::load(&path).unwrap();
         Simulation::new(&config.to_params(), config.seed).unwrap()
+    }
+
+    fn smoke() -> Simulation {
+        shipped("smoke.toml")
     }
 
     #[test]
@@ -1575,9 +1630,7 @@ mod tests {
     #[test]
     fn each_pair_chunk_of_the_pass_advances_its_own_pairs_into_their_own_slots() {
         // The default specimen, for several chunks of contacts as well as of links.
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/mdc19.toml");
-        let config = Config::load(&path).unwrap();
-        let mut sim = Simulation::new(&config.to_params(), config.seed).unwrap();
+        let mut sim = shipped("mdc19.toml");
         sim.advance(300);
         // A step that starts with a contact rebuild would change the pairs under test.
         for _ in 0..100 {
