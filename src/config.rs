@@ -9,8 +9,9 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::model::params::{
-    BondCompression, BurgersParams, ElasticParams, FractureParams, LoadingParams, MasticSteelLaw,
-    MixedMode, ModelParams, NumericsParams, SpecimenParams, StiffnessReading,
+    BondCompression, BurgersDamage, BurgersParams, ElasticParams, FractureParams, LoadingParams,
+    MasticSteelLaw, MixedMode, ModelParams, NumericsParams, ShearStrength, SpecimenParams,
+    StiffnessReading,
 };
 
 /// An error in a configuration file, naming the file, the field and the problem.
@@ -66,8 +67,15 @@ pub struct SpecimenConfig {
     pub disc_diameter_mm: f64,
     /// Air voids as a percentage of the specimen area, removed from the mastic.
     pub air_voids_pct: f64,
+    /// Diameter (mm) of the round pores the air voids are made of.
+    #[serde(default = "default_void_diameter")]
+    pub void_diameter_mm: f64,
     /// Smallest particle size (mm) modelled as aggregate; finer material is part of the mastic.
     pub aggregate_min_size_mm: f64,
+}
+
+fn default_void_diameter() -> f64 {
+    1.5
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -154,6 +162,8 @@ pub struct ModelOptions {
     pub stiffness_reading: StiffnessReading,
     pub mixed_mode: MixedMode,
     pub bond_compression: BondCompression,
+    pub burgers_damage: BurgersDamage,
+    pub shear_strength: ShearStrength,
     pub mastic_steel_contact: MasticSteelLaw,
     /// Bond cross-section = factor × disc diameter × thickness.
     pub bond_area_factor: f64,
@@ -174,6 +184,8 @@ impl Default for ModelOptions {
             stiffness_reading: StiffnessReading::Modulus,
             mixed_mode: MixedMode::Coupled,
             bond_compression: BondCompression::Full,
+            burgers_damage: BurgersDamage::Softens,
+            shear_strength: ShearStrength::MohrCoulomb,
             mastic_steel_contact: MasticSteelLaw::Hertz,
             bond_area_factor: 1.0,
             friction_coefficient: 0.5,
@@ -260,6 +272,7 @@ impl Config {
         positive("specimen.thickness_mm", s.thickness_mm)?;
         positive("specimen.disc_diameter_mm", s.disc_diameter_mm)?;
         positive("specimen.aggregate_min_size_mm", s.aggregate_min_size_mm)?;
+        positive("specimen.void_diameter_mm", s.void_diameter_mm)?;
         if !(0.0..100.0).contains(&s.air_voids_pct) {
             return Err(invalid(
                 "specimen.air_voids_pct",
@@ -419,6 +432,7 @@ impl Config {
                 thickness_m: s.thickness_mm * MM,
                 disc_diameter_m: s.disc_diameter_mm * MM,
                 air_voids: s.air_voids_pct / 100.0,
+                void_diameter_m: s.void_diameter_mm * MM,
                 aggregate_min_size_m: s.aggregate_min_size_mm * MM,
                 sieves_m: self.gradation.sieves_mm.iter().map(|d| d * MM).collect(),
                 passing: self
@@ -458,6 +472,8 @@ impl Config {
                 stiffness_reading: self.model.stiffness_reading,
                 mixed_mode: self.model.mixed_mode,
                 bond_compression: self.model.bond_compression,
+                burgers_damage: self.model.burgers_damage,
+                shear_strength: self.model.shear_strength,
                 mastic_steel_law: self.model.mastic_steel_contact,
                 bond_area_factor: self.model.bond_area_factor,
                 friction: self.model.friction_coefficient,

@@ -7,7 +7,7 @@ use itsdem::model::contact::hertz::HertzLaw;
 use itsdem::model::contacts::{Contact, ContactLaw};
 use itsdem::model::links::{Kinematics, Link, LinkKind, LinkLaw};
 use itsdem::model::measure::StepDissipation;
-use itsdem::model::params::{BondCompression, MixedMode};
+use itsdem::model::params::{BondCompression, BurgersDamage, MixedMode};
 
 const R: f64 = 0.75e-3;
 const DT: f64 = 1e-7;
@@ -105,6 +105,7 @@ fn link_law() -> LinkLaw {
         damping_normal: 1.0,
         damping_shear: 1.0,
         friction: 0.5,
+        burgers_damage: BurgersDamage::Softens,
     }
 }
 

@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 use crate::model::contact::burgers::{BurgersElement, BurgersState};
 use crate::model::contact::cohesive::{BondDamage, CohesiveLaw, FailureMode};
 use crate::model::measure::StepDissipation;
-use crate::model::params::BondCompression;
+use crate::model::params::{BondCompression, BurgersDamage};
 
 /// Bonded pair kinds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -47,12 +47,23 @@ pub struct LinkLaw {
     pub damping_normal: f64,
     pub damping_shear: f64,
     pub friction: f64,
+    pub burgers_damage: BurgersDamage,
 }
 
 impl LinkLaw {
     /// Instantaneous normal stiffness of an intact link (N/m), for the time step.
     pub fn normal_stiffness(&self) -> f64 {
         self.bond.k_n + self.burgers_normal.step_stiffness()
+    }
+
+    /// The share of the normal and shear Burgers forces that a bond with this damage
+    /// transmits: `(1 − D_n, 1 − D_s)` when the element softens with the bond, else `(1, 1)`.
+    #[inline]
+    pub fn burgers_section(&self, damage: &BondDamage) -> (f64, f64) {
+        match self.burgers_damage {
+            BurgersDamage::Softens => (1.0 - damage.damage_n, 1.0 - damage.damage_s),
+            BurgersDamage::Unaffected => (1.0, 1.0),
+        }
     }
 }
 
@@ -149,6 +160,7 @@ impl Link {
         let (mut fn_, mut fs) = match self.status {
             BondStatus::Intact => {
                 self.slip += d_slip;
+                let damage_before = self.damage;
                 let bond = law.bond.evaluate(&mut self.damage, opening, self.slip);
                 ledger.fracture += bond.dissipated;
                 let losses = law.burgers_normal.advance_with(
@@ -157,15 +169,23 @@ impl Link {
                     &mut self.burgers_shear,
                     DVec2::new(d_opening, d_slip),
                 );
-                ledger.viscous += losses.x;
-                ledger.viscous += losses.y;
+                let (keep_n, keep_s) = law.burgers_section(&self.damage);
+                ledger.viscous += keep_n * losses.x;
+                ledger.viscous += keep_s * losses.y;
+                if law.burgers_damage == BurgersDamage::Softens && self.damage != damage_before {
+                    // The section lost this step takes its share of the stored energy along.
+                    ledger.fracture += (self.damage.damage_n - damage_before.damage_n)
+                        * law.burgers_normal.stored_energy(&self.burgers_normal)
+                        + (self.damage.damage_s - damage_before.damage_s)
+                            * law.burgers_shear.stored_energy(&self.burgers_shear);
+                }
                 if self.damage.is_broken() {
-                    self.break_bond(law, ledger);
+                    self.break_bond(law, ledger, (keep_n, keep_s));
                     (0.0, 0.0)
                 } else {
                     (
-                        bond.normal + self.burgers_normal.force,
-                        bond.shear + self.burgers_shear.force,
+                        bond.normal + keep_n * self.burgers_normal.force,
+                        bond.shear + keep_s * self.burgers_shear.force,
                     )
                 }
             }
@@ -189,8 +209,9 @@ impl Link {
         }
     }
 
-    /// A broken link pressed together: bond stiffness plus the normal Burgers element in
-    /// compression, a shear spring capped by Coulomb friction.
+    /// A broken link pressed together: bond stiffness (plus the normal Burgers element when
+    /// it does not soften with damage) in compression, a shear spring capped by Coulomb
+    /// friction.
     fn contact_forces(
         &mut self,
         law: &LinkLaw,
@@ -198,9 +219,11 @@ impl Link {
         d_slip: f64,
         ledger: &mut StepDissipation,
     ) -> (f64, f64) {
-        ledger.viscous += law
-            .burgers_normal
-            .advance(&mut self.burgers_normal, d_opening);
+        if law.burgers_damage == BurgersDamage::Unaffected {
+            ledger.viscous += law
+                .burgers_normal
+                .advance(&mut self.burgers_normal, d_opening);
+        }
         let normal = (law.bond.k_n * self.opening + self.burgers_normal.force).min(0.0);
         let k_s = law.bond.k_s;
         let trial = self.slip + d_slip;
@@ -224,8 +247,9 @@ impl Link {
         self.slip = 0.0;
     }
 
-    /// The bond reached D = 1: its Burgers elements release their stored energy.
-    fn break_bond(&mut self, law: &LinkLaw, ledger: &mut StepDissipation) {
+    /// The bond reached D = 1: its Burgers elements release the stored energy of the
+    /// section they still transmitted (`keep`, normal and shear).
+    fn break_bond(&mut self, law: &LinkLaw, ledger: &mut StepDissipation, keep: (f64, f64)) {
         let mode = law.bond.failure_mode(self.opening, self.slip);
         self.status = match mode {
             FailureMode::Tension => BondStatus::BrokenTension,
@@ -240,8 +264,8 @@ impl Link {
             }
             (LinkKind::MasticAggregate, FailureMode::Shear) => counts.mastic_aggregate_shear += 1,
         }
-        ledger.fracture += law.burgers_normal.stored_energy(&self.burgers_normal)
-            + law.burgers_shear.stored_energy(&self.burgers_shear);
+        ledger.fracture += keep.0 * law.burgers_normal.stored_energy(&self.burgers_normal)
+            + keep.1 * law.burgers_shear.stored_energy(&self.burgers_shear);
         self.burgers_normal = BurgersState::default();
         self.burgers_shear = BurgersState::default();
         // A bond that fails in compression-shear keeps touching: its contact starts afresh.
@@ -257,10 +281,11 @@ impl Link {
     pub fn stored_energy(&self, law: &LinkLaw) -> f64 {
         match self.status {
             BondStatus::Intact => {
+                let (keep_n, keep_s) = law.burgers_section(&self.damage);
                 law.bond
                     .stored_energy(&self.damage, self.opening, self.slip)
-                    + law.burgers_normal.stored_energy(&self.burgers_normal)
-                    + law.burgers_shear.stored_energy(&self.burgers_shear)
+                    + keep_n * law.burgers_normal.stored_energy(&self.burgers_normal)
+                    + keep_s * law.burgers_shear.stored_energy(&self.burgers_shear)
             }
             _ if self.opening < 0.0 => {
                 0.5 * law.bond.k_n * self.opening * self.opening

@@ -3,6 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::model::post_peak::{CrackFigures, PostPeak};
+
 /// Why a run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -257,6 +259,12 @@ pub struct Summary {
     #[serde(flatten)]
     pub energy: EnergyReport,
     pub quasi_static: QuasiStaticChecks,
+    /// How the load fell after the peak (absent from summaries before itsdem 0.3.0).
+    #[serde(default)]
+    pub post_peak: PostPeak,
+    /// Where the broken links lie at the end (absent from summaries before itsdem 0.3.0).
+    #[serde(default)]
+    pub crack: CrackFigures,
 }
 
 /// The specimen as built.

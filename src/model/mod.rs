@@ -13,6 +13,7 @@ pub mod material;
 pub mod measure;
 pub mod neighbours;
 pub mod params;
+pub mod post_peak;
 pub mod simulation;
 pub mod specimen;
 mod team;

@@ -33,6 +33,29 @@ pub enum BondCompression {
     Damaged,
 }
 
+/// Whether a link's Burgers element loses its section with the bond's damage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BurgersDamage {
+    /// The link transmits `(1 − D)` times the Burgers force, so a damaged mastic bridge
+    /// carries its viscous force over its remaining section only; a broken link has no
+    /// Burgers element.
+    Softens,
+    /// The Burgers element keeps its full section until the bond breaks and, once broken,
+    /// still pushes back in compression (itsdem 0.2.0).
+    Unaffected,
+}
+
+/// What an intact bond's shear strength depends on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShearStrength {
+    /// Mohr–Coulomb: Ssmax·A plus the friction coefficient times the bond's compressive force.
+    MohrCoulomb,
+    /// Ssmax·A whatever the normal force (itsdem 0.2.0).
+    Cohesion,
+}
+
 /// The law of a contact between a mastic disc and a steel strip disc.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -75,6 +98,8 @@ pub struct SpecimenParams {
     pub disc_diameter_m: f64,
     /// Air-void area fraction (0..1).
     pub air_voids: f64,
+    /// Diameter of one air-void pore (m).
+    pub void_diameter_m: f64,
     pub aggregate_min_size_m: f64,
     /// Sieve openings, largest first (m).
     pub sieves_m: Vec<f64>,
@@ -102,6 +127,8 @@ pub struct NumericsParams {
     pub stiffness_reading: StiffnessReading,
     pub mixed_mode: MixedMode,
     pub bond_compression: BondCompression,
+    pub burgers_damage: BurgersDamage,
+    pub shear_strength: ShearStrength,
     pub mastic_steel_law: MasticSteelLaw,
     pub bond_area_factor: f64,
     pub friction: f64,

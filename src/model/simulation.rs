@@ -26,7 +26,8 @@ use crate::model::measure::{
     QuasiStaticChecks, SpecimenReport, StepDissipation, StopReason, StopRule, Summary,
 };
 use crate::model::neighbours::{pairs_within, Adjacency};
-use crate::model::params::{MasticSteelLaw, ModelParams, StiffnessReading};
+use crate::model::params::{MasticSteelLaw, ModelParams, ShearStrength, StiffnessReading};
+use crate::model::post_peak::{CrackFigures, PostPeak};
 use crate::model::specimen::{generate, GenerationError, Specimen, SpecimenStats};
 use crate::model::team::{Needs, Scatter, Split, Team};
 use crate::model::view::{Frame, Geometry, Telemetry};
@@ -1353,6 +1354,17 @@ impl Simulation {
             version: env!("CARGO_PKG_VERSION").to_string(),
             energy: self.energy_report(),
             quasi_static: QuasiStaticChecks::from_history(&self.history, &self.peak),
+            post_peak: PostPeak::from_history(
+                &self.history,
+                self.peak.step,
+                spec.diameter_m * spec.thickness_m,
+            ),
+            crack: CrackFigures::from_links(
+                &self.links,
+                &self.positions,
+                DVec2::ZERO,
+                spec.diameter_m,
+            ),
         }
     }
 }
@@ -1411,6 +1423,10 @@ fn build_laws(
             num.mixed_mode,
             num.bond_compression,
         );
+        let bond = match num.shear_strength {
+            ShearStrength::MohrCoulomb => bond.with_compression_friction(num.friction),
+            ShearStrength::Cohesion => bond,
+        };
         let per_length = area / mastic_length;
         let burgers_normal = BurgersElement::new(
             b.e1_pa * per_length,
@@ -1431,6 +1447,7 @@ fn build_laws(
             burgers_normal,
             burgers_shear,
             friction: num.friction,
+            burgers_damage: num.burgers_damage,
         }
     };
     let link = [

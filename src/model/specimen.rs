@@ -79,6 +79,64 @@ struct Particle {
     radius: f64,
 }
 
+/// Air voids: round pores of diameter `void_diameter_m` centred at random points of the
+/// specimen, each taking the mastic sites whose centres it covers, until `voids` sites are
+/// taken (the last pore only in part). A pore's expected area is its true area whatever the
+/// disc size, so the voids are the same material at every resolution. Pores that would cover
+/// no mastic site are drawn again; should that go on for long (pores far smaller than the
+/// discs), the remaining voids are single mastic sites drawn at random.
+fn place_voids(
+    sites: &[DVec2],
+    particle_of: &[Option<u32>],
+    voids: usize,
+    spec: &crate::model::params::SpecimenParams,
+    rng: &mut ChaCha8Rng,
+) -> Vec<bool> {
+    let mut removed = vec![false; sites.len()];
+    let radius = 0.5 * spec.diameter_m;
+    let pore = 0.5 * spec.void_diameter_m;
+    let free = |s: usize, removed: &[bool]| particle_of[s].is_none() && !removed[s];
+    // Sites bucketed on a grid of cells one pore diameter wide.
+    let cell = (2.0 * pore).max(1e-9);
+    let cells = ((2.0 * radius / cell).ceil() as usize).max(1);
+    let cell_of = |x: f64| (((x + radius) / cell).floor().max(0.0) as usize).min(cells - 1);
+    let mut grid: Vec<Vec<usize>> = vec![Vec::new(); cells * cells];
+    for (s, p) in sites.iter().enumerate() {
+        grid[cell_of(p.y) * cells + cell_of(p.x)].push(s);
+    }
+    let mut taken = 0;
+    let mut draws = 0;
+    let max_draws = 100 * voids + 1000;
+    while taken < voids && draws < max_draws {
+        draws += 1;
+        let centre = DVec2::new(
+            radius * (2.0 * rng.random::<f64>() - 1.0),
+            radius * (2.0 * rng.random::<f64>() - 1.0),
+        );
+        if centre.length() > radius {
+            continue;
+        }
+        let (cx, cy) = (cell_of(centre.x), cell_of(centre.y));
+        for gy in cy.saturating_sub(1)..=(cy + 1).min(cells - 1) {
+            for gx in cx.saturating_sub(1)..=(cx + 1).min(cells - 1) {
+                for &s in &grid[gy * cells + gx] {
+                    if taken < voids && free(s, &removed) && sites[s].distance(centre) <= pore {
+                        removed[s] = true;
+                        taken += 1;
+                    }
+                }
+            }
+        }
+    }
+    let mut rest: Vec<usize> = (0..sites.len()).filter(|&s| free(s, &removed)).collect();
+    for k in 0..voids - taken {
+        let pick = rng.random_range(k..rest.len());
+        rest.swap(k, pick);
+        removed[rest[k]] = true;
+    }
+    removed
+}
+
 /// Diameters of the particles of every sieve class coarser than the cut, largest first, whose
 /// areas add up to each class's share of `aggregate_area`.
 fn particle_sizes(params: &ModelParams, aggregate_area: f64, rng: &mut ChaCha8Rng) -> Vec<f64> {
@@ -193,20 +251,9 @@ pub fn generate(params: &ModelParams, seed: u64) -> Result<Specimen, GenerationE
         }
     }
 
-    // Air voids: remove randomly chosen mastic sites.
-    let mastic_sites: Vec<usize> = (0..sites.len())
-        .filter(|&s| particle_of[s].is_none())
-        .collect();
-    let voids = ((spec.air_voids * sites.len() as f64).round() as usize).min(mastic_sites.len());
-    let mut order = mastic_sites.clone();
-    for k in 0..voids {
-        let pick = rng.random_range(k..order.len());
-        order.swap(k, pick);
-    }
-    let mut removed = vec![false; sites.len()];
-    for &s in &order[..voids] {
-        removed[s] = true;
-    }
+    let voids = ((spec.air_voids * sites.len() as f64).round() as usize)
+        .min(particle_of.iter().filter(|p| p.is_none()).count());
+    let removed = place_voids(&sites, &particle_of, voids, spec, &mut rng);
 
     // Discs in lattice order, except that a particle's discs follow each other from its
     // first one on: a body's discs then lie together in memory, so the threads that step

@@ -164,6 +164,53 @@ pub fn summary_md(summary: &Summary, history: &[HistoryRow], files: &ReportFiles
         100.0 * q.kinetic_to_strain_above_20pct
     );
 
+    let pp = &s.post_peak;
+    let ratio = |r: Option<f64>| r.map_or("not reached".to_string(), |r| format!("{r:.2}"));
+    let _ = writeln!(md, "\n## After the peak\n");
+    let _ = writeln!(
+        md,
+        "Travel at which the load is down to a share of the peak, over the travel at the peak \
+         (laboratory IDEAL-CT curves: 1.40–1.60 / 1.52–1.78 / 1.66–1.96):\n"
+    );
+    let _ = writeln!(
+        md,
+        "| 85 % | 75 % | 65 % | largest climb back | work after the peak |"
+    );
+    let _ = writeln!(md, "|---:|---:|---:|---:|---:|");
+    let _ = writeln!(
+        md,
+        "| {} | {} | {} | {:.1} % of the peak | {:.0} J/m² of ligament (D·t) |",
+        ratio(pp.ratio_85),
+        ratio(pp.ratio_75),
+        ratio(pp.ratio_65),
+        100.0 * pp.largest_recovery,
+        pp.work_per_ligament_area_j_m2
+    );
+    let c = &s.crack;
+    let tenths: String = c
+        .tenths
+        .iter()
+        .map(|&t| if t { '#' } else { '.' })
+        .collect();
+    let _ = writeln!(md, "\n## Crack\n");
+    let _ = writeln!(
+        md,
+        "- {} broken links, {:.0} % of them within D/4 of the loaded diameter",
+        c.broken_links,
+        100.0 * c.share_within_quarter_diameter
+    );
+    let _ = writeln!(
+        md,
+        "- tenths of the loaded diameter crossed, bottom strip to top strip: {} of 10 (`{}`){}",
+        c.tenths_crossed,
+        tenths,
+        if c.joins_the_strips() {
+            ": the crack joins the strips"
+        } else {
+            ""
+        }
+    );
+
     let _ = writeln!(md, "\n## Files\n");
     for file in files.written {
         let _ = writeln!(md, "- [{file}]({file})");

@@ -13,6 +13,11 @@
 //! `D` multiplies both forces. In pure modes this is exactly the single-mode law.
 //! [`MixedMode::Independent`] keeps a damage per mode and breaks the bond when either is 1.
 //!
+//! Pressure-dependent shear strength (optional, [`CohesiveLaw::with_compression_friction`]):
+//! under a compressive bond force `F_c = k_n ⟨−δ_n⟩` the shear onset and final slips grow by
+//! the factor `1 + μ F_c / F_s,max`, so the shear strength is the Mohr–Coulomb
+//! `F_s,max + μ F_c` and the softening branch keeps its shape.
+//!
 //! Damage dissipates `½ ΔD (k_n ⟨δ_n⟩² + k_s δ_s²)` (J) at the current opening: the release of
 //! the secant energy `½ (1 − D) k δ²`.
 
@@ -36,6 +41,9 @@ pub struct CohesiveLaw {
     pub compression: BondCompression,
     inv_dn0: f64,
     inv_ds0: f64,
+    /// `μ k_n / F_s,max` (1/m): the growth of the shear strength factor per metre of
+    /// compressive opening; 0 without pressure dependence.
+    shear_confinement: f64,
     ratio_cn: f64,
     ratio_cs: f64,
 }
@@ -101,9 +109,16 @@ impl CohesiveLaw {
             compression,
             inv_dn0: 1.0 / dn0,
             inv_ds0: 1.0 / ds0,
+            shear_confinement: 0.0,
             ratio_cn: dnc / dn0,
             ratio_cs: dsc / ds0,
         }
+    }
+
+    /// The same law with a shear strength that grows with compression as `F_s,max + μ F_c`.
+    pub fn with_compression_friction(mut self, friction: f64) -> Self {
+        self.shear_confinement = friction * self.k_n / (self.k_s * self.ds0);
+        self
     }
 
     /// Damage of one mode after the largest ratio `kappa` = opening / onset opening.
@@ -123,7 +138,8 @@ impl CohesiveLaw {
     pub fn evaluate(&self, state: &mut BondDamage, dn: f64, ds: f64) -> BondForces {
         let tension = dn.max(0.0);
         let a_n = tension * self.inv_dn0;
-        let a_s = ds.abs() * self.inv_ds0;
+        let confinement = 1.0 + self.shear_confinement * (-dn).max(0.0);
+        let a_s = ds.abs() * self.inv_ds0 / confinement;
         let (old_n, old_s) = (state.damage_n, state.damage_s);
         match self.mixed_mode {
             MixedMode::Coupled => {
@@ -259,6 +275,35 @@ mod tests {
         // Compression at full stiffness regardless of damage.
         let f = law.evaluate(&mut state, -1e-6, 0.0);
         assert!((f.normal + law.k_n * 1e-6).abs() < 1e-12);
+    }
+
+    #[test]
+    fn compression_raises_the_shear_strength_by_friction_times_the_normal_force() {
+        let mu = 0.5;
+        let law = law(MixedMode::Coupled).with_compression_friction(mu);
+        for squeeze in [0.0, 0.5, 2.0] {
+            // A compressive bond force of `squeeze` shear strengths.
+            let fs_max = law.k_s * law.ds0;
+            let dn = -squeeze * fs_max / law.k_n;
+            let strength = fs_max + mu * law.k_n * (-dn);
+            // Just below the Mohr–Coulomb strength: no damage; just above: damage.
+            let mut below = BondDamage::default();
+            law.evaluate(&mut below, dn, 0.999 * strength / law.k_s);
+            assert_eq!(below.damage(), 0.0, "squeeze {squeeze}");
+            let mut above = BondDamage::default();
+            let f = law.evaluate(&mut above, dn, 1.01 * strength / law.k_s);
+            assert!(above.damage() > 0.0, "squeeze {squeeze}");
+            assert!(f.shear < 1.01 * strength && f.shear > 0.99 * strength);
+        }
+        // In tension the pressure term does nothing.
+        let plain = law(MixedMode::Coupled);
+        let (mut a, mut b) = (BondDamage::default(), BondDamage::default());
+        let without = plain.evaluate(&mut a, 0.3 * plain.dn0, 1.2 * plain.ds0);
+        let with = law.evaluate(&mut b, 0.3 * law.dn0, 1.2 * law.ds0);
+        assert_eq!(
+            (without.normal, without.shear, a),
+            (with.normal, with.shear, b)
+        );
     }
 
     #[test]

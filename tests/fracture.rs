@@ -1,0 +1,104 @@
+//! Fracture as a property of the material: the peak does not move with the disc size, a crack
+//! that has run carries no tension across it, and the post-peak figures of a run agree with
+//! its own history.
+
+mod common;
+
+use itsdem::config::Config;
+use itsdem::model::measure::average_stress;
+use itsdem::model::post_peak::PostPeak;
+use itsdem::model::Simulation;
+
+fn run_to_end(config: &Config, seed: u64) -> Simulation {
+    let mut sim = Simulation::new(&config.to_params(), seed).unwrap();
+    while !sim.is_finished() {
+        sim.advance(5_000);
+    }
+    sim
+}
+
+/// A homogeneous mastic smoke specimen (no aggregate, no voids) with discs of `disc_mm`.
+fn mastic_smoke(disc_mm: f64) -> Config {
+    let mut c = common::smoke_config();
+    c.specimen.air_voids_pct = 0.0;
+    c.specimen.aggregate_min_size_mm = 1000.0;
+    c.specimen.disc_diameter_mm = disc_mm;
+    c
+}
+
+#[test]
+fn the_peak_and_its_travel_do_not_move_when_the_discs_are_halved() {
+    let coarse = run_to_end(&mastic_smoke(1.5), 1).summary(0.0, "");
+    let fine = run_to_end(&mastic_smoke(0.75), 1).summary(0.0, "");
+    let its_gap = (fine.its_kpa - coarse.its_kpa) / coarse.its_kpa;
+    let travel_gap = (fine.top_displacement_at_peak_mm - coarse.top_displacement_at_peak_mm)
+        / coarse.top_displacement_at_peak_mm;
+    assert!(
+        its_gap.abs() < 0.05,
+        "ITS {:.1} kPa at 1.5 mm, {:.1} kPa at 0.75 mm",
+        coarse.its_kpa,
+        fine.its_kpa
+    );
+    assert!(
+        travel_gap.abs() < 0.10,
+        "travel at peak {:.3} mm at 1.5 mm, {:.3} mm at 0.75 mm",
+        coarse.top_displacement_at_peak_mm,
+        fine.top_displacement_at_peak_mm
+    );
+}
+
+#[test]
+fn a_crack_that_has_run_carries_no_tension_across_the_loaded_diameter() {
+    let config = common::smoke_config();
+    let params = config.to_params();
+    let finished = run_to_end(&config, 1);
+    let radius = 0.25 * params.specimen.diameter_m;
+    let thickness = params.specimen.thickness_m;
+    let its_pa = finished.summary(0.0, "").its_kpa * 1e3;
+    let after = average_stress(finished.pair_forces(), glam::DVec2::ZERO, radius, thickness);
+    // Just before the peak the centre is in tension, of the order of the ITS.
+    let mut before = Simulation::new(&params, 1).unwrap();
+    let peak_step = finished.peak().step;
+    before.advance(peak_step.saturating_sub(peak_step / 20));
+    let loaded = average_stress(before.pair_forces(), glam::DVec2::ZERO, radius, thickness);
+    assert!(
+        loaded[0] > 0.3 * its_pa,
+        "σ_xx before the peak {:.0} Pa, ITS {:.0} Pa",
+        loaded[0],
+        its_pa
+    );
+    assert!(
+        after[0] < 0.05 * its_pa,
+        "σ_xx after the crack {:.0} Pa, ITS {:.0} Pa",
+        after[0],
+        its_pa
+    );
+}
+
+#[test]
+fn summary_post_peak_figures_are_those_of_the_run_history() {
+    let config = common::smoke_config();
+    let sim = run_to_end(&config, 2);
+    let summary = sim.summary(0.0, "");
+    let spec = &config.to_params().specimen;
+    let again = PostPeak::from_history(
+        sim.history(),
+        sim.peak().step,
+        spec.diameter_m * spec.thickness_m,
+    );
+    assert_eq!(summary.post_peak, again);
+    // The run stops below 10 % of the peak, so every level was passed, in order.
+    let (r85, r75, r65) = (
+        again.ratio_85.unwrap(),
+        again.ratio_75.unwrap(),
+        again.ratio_65.unwrap(),
+    );
+    assert!(1.0 < r85 && r85 <= r75 && r75 <= r65, "{r85} {r75} {r65}");
+    // The work after the peak is bounded by the peak load over the travel after it.
+    let last = sim.history().last().unwrap();
+    let bound = summary.peak_load_n
+        * (last.top_displacement_mm - summary.top_displacement_at_peak_mm)
+        * 1e-3
+        / (spec.diameter_m * spec.thickness_m);
+    assert!(again.work_per_ligament_area_j_m2 > 0.0 && again.work_per_ligament_area_j_m2 <= bound);
+}
