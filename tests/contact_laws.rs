@@ -164,3 +164,98 @@ fn a_stretched_link_pulls_its_discs_together_with_bond_plus_burgers_force() {
     let expected = law.bond.k_n * opening + burgers.force;
     assert!((f.force.x - expected).abs() < 1e-12 * expected);
 }
+
+/// Pulls a link apart at `speed` (m/s) from rest to `end` opening, then pushes it back to
+/// `-end / 10`; returns the link's tension at each step, the openings, the work done on the
+/// link, its ledger and the energy it still stores.
+fn pull_then_push(
+    law: &LinkLaw,
+    speed: f64,
+    end: f64,
+) -> (Vec<f64>, Vec<f64>, f64, StepDissipation, f64) {
+    let dt = 1e-6;
+    let mut link = Link::new(0, 1, LinkKind::MasticMastic);
+    let mut ledger = StepDissipation::default();
+    let (mut forces, mut openings) = (Vec::new(), Vec::new());
+    let (mut work, mut last_force, mut opening) = (0.0, 0.0, 0.0);
+    let pull = (end / (speed * dt)).ceil() as usize;
+    let push = pull / 10 + pull;
+    for k in 0..pull + push {
+        let v = if k < pull { speed } else { -speed };
+        let next = opening + v * dt;
+        let positions = [DVec2::ZERO, DVec2::new(2.0 * R + next, 0.0)];
+        let velocities = [DVec2::ZERO, DVec2::new(v, 0.0)];
+        let spins = [0.0; 2];
+        let kin = two_discs(&positions, &velocities, &spins, dt);
+        let f = link.advance(law, &kin, &mut ledger);
+        // The link pulls disc 0 along +x in tension; whoever moves disc 1 pushes it with
+        // that same force.
+        let tension = f.force.x;
+        work += 0.5 * (last_force + tension) * (next - opening);
+        last_force = tension;
+        opening = next;
+        forces.push(tension);
+        openings.push(opening);
+    }
+    let stored = link.stored_energy(law);
+    (forces, openings, work, ledger, stored)
+}
+
+#[test]
+fn a_broken_link_pushed_back_together_answers_the_same_at_any_speed() {
+    let mut law = link_law();
+    law.damping_normal = 0.0;
+    let end = 1.2 * law.bond.dnc;
+    for (damage, same) in [
+        (BurgersDamage::Softens, true),
+        (BurgersDamage::Unaffected, false),
+    ] {
+        law.burgers_damage = damage;
+        let (slow, slow_openings, ..) = pull_then_push(&law, 0.01, end);
+        let (fast, fast_openings, ..) = pull_then_push(&law, 0.1, end);
+        // The force at the deepest closure of each run, where both are at −end/10.
+        let (a, b) = (*slow.last().unwrap(), *fast.last().unwrap());
+        let (ua, ub) = (
+            *slow_openings.last().unwrap(),
+            *fast_openings.last().unwrap(),
+        );
+        let expected = law.bond.k_n * ua;
+        assert!((ua - ub).abs() < 1e-3 * ua.abs(), "{ua} {ub}");
+        if same {
+            // Only the bond's elastic stiffness pushes back: no viscous part.
+            assert!(
+                (a - expected).abs() < 1e-9 * expected.abs(),
+                "{a} vs {expected}"
+            );
+            assert!((b - law.bond.k_n * ub).abs() < 1e-9 * expected.abs());
+        } else {
+            assert!((a - b).abs() > 1e-3 * expected.abs(), "{a} {b}");
+        }
+    }
+}
+
+#[test]
+fn a_link_pulled_to_breakage_with_a_softening_burgers_element_closes_its_energy_balance() {
+    let mut law = link_law();
+    law.burgers_damage = BurgersDamage::Softens;
+    let end = 1.2 * law.bond.dnc;
+    let (forces, openings, work, ledger, stored) = pull_then_push(&law, 0.05, end);
+    let out = stored + ledger.viscous + ledger.fracture + ledger.damping + ledger.friction;
+    assert!(work > 0.0);
+    assert!(
+        (work - out).abs() < 0.01 * work,
+        "work {work}, accounted {out}"
+    );
+    // Near full damage the link carries almost nothing in tension, viscous part included
+    // (the bond alone: 5 % of its strength); an element that ignores the damage still
+    // carries its full viscous force, here many bond strengths.
+    let strength = law.bond.k_n * law.bond.dn0;
+    let near_end = openings
+        .iter()
+        .position(|&u| u > 0.95 * law.bond.dnc)
+        .unwrap();
+    assert!(forces[near_end] < 0.1 * strength, "{}", forces[near_end]);
+    law.burgers_damage = BurgersDamage::Unaffected;
+    let (unaffected, ..) = pull_then_push(&law, 0.05, end);
+    assert!(unaffected[near_end] > strength, "{}", unaffected[near_end]);
+}

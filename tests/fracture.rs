@@ -47,9 +47,12 @@ fn the_peak_and_its_travel_do_not_move_when_the_discs_are_halved() {
     );
 }
 
+/// The stress averaged from pair forces leaves out what rigid aggregate particles carry
+/// inside them, so the check uses the homogeneous mastic specimen, where the centre's
+/// tension before the peak is the Hondros value, close to the ITS.
 #[test]
 fn a_crack_that_has_run_carries_no_tension_across_the_loaded_diameter() {
-    let config = common::smoke_config();
+    let config = mastic_smoke(1.5);
     let params = config.to_params();
     let finished = run_to_end(&config, 1);
     let radius = 0.25 * params.specimen.diameter_m;
@@ -62,7 +65,7 @@ fn a_crack_that_has_run_carries_no_tension_across_the_loaded_diameter() {
     before.advance(peak_step.saturating_sub(peak_step / 20));
     let loaded = average_stress(before.pair_forces(), glam::DVec2::ZERO, radius, thickness);
     assert!(
-        loaded[0] > 0.3 * its_pa,
+        loaded[0] > 0.5 * its_pa,
         "σ_xx before the peak {:.0} Pa, ITS {:.0} Pa",
         loaded[0],
         its_pa

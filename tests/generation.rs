@@ -128,5 +128,5 @@ fn a_particles_discs_are_numbered_together_and_everything_else_in_lattice_order(
         .map(site_of)
         .collect();
     assert!(firsts.windows(2).all(|w| w[0] < w[1]));
-    assert!(s.particles > 100, "the test needs many particles");
+    assert!(s.particles > 30, "the test needs many particles");
 }

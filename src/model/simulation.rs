@@ -1646,8 +1646,12 @@ mod tests {
 
     #[test]
     fn each_pair_chunk_of_the_pass_advances_its_own_pairs_into_their_own_slots() {
-        // The default specimen, for several chunks of contacts as well as of links.
-        let mut sim = shipped("mdc19.toml");
+        // The default specimen with aggregate particles down to 2 mm, which touch each other
+        // often enough for several chunks of contacts as well as of links.
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/mdc19.toml");
+        let mut config = Config::load(&path).unwrap();
+        config.specimen.aggregate_min_size_mm = 2.0;
+        let mut sim = Simulation::new(&config.to_params(), config.seed).unwrap();
         sim.advance(300);
         // A step that starts with a contact rebuild would change the pairs under test.
         for _ in 0..100 {
