@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 use itsdem::daemon::checkpoint;
 use itsdem::daemon::runfolder::RunFolder;
 use itsdem::protocol::{self, ClientMessage, ServerMessage, PROTOCOL_VERSION};
+use rustix::process::Signal;
 use serde_json::Value;
 
 const BIN: &str = env!("CARGO_BIN_EXE_itsdem");
@@ -45,8 +46,7 @@ impl Drop for TestRoot {
                 continue;
             }
             if let Some(pid) = run.read_record().ok().and_then(|r| r.pid) {
-                // SAFETY: sending a signal has no memory-safety preconditions.
-                unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+                let _ = signal(pid as i32, Signal::KILL);
             }
         }
     }
@@ -133,9 +133,14 @@ fn daemon_pid(root: &Path, name: &str) -> i32 {
     folder(root, name).read_record().unwrap().pid.unwrap() as i32
 }
 
+/// Sends `sig` to the process `pid`.
+fn signal(pid: i32, sig: Signal) -> rustix::io::Result<()> {
+    let pid = rustix::process::Pid::from_raw(pid).expect("a daemon's pid is positive");
+    rustix::process::kill_process(pid, sig)
+}
+
 fn sigkill(pid: i32) {
-    // SAFETY: sending a signal has no memory-safety preconditions.
-    assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
+    signal(pid, Signal::KILL).unwrap();
 }
 
 fn checkpoints(root: &Path, name: &str) -> Vec<PathBuf> {
@@ -590,8 +595,7 @@ fn resume_all_skips_finished_and_stopped_runs() {
 
 #[test]
 fn a_client_of_another_user_is_refused() {
-    // SAFETY: geteuid has no preconditions.
-    if unsafe { libc::geteuid() } != 0 || !Path::new("/usr/bin/setpriv").exists() {
+    if !rustix::process::geteuid().is_root() || !Path::new("/usr/bin/setpriv").exists() {
         println!("skipped: needs root and setpriv to run a client as user nobody");
         return;
     }
@@ -645,14 +649,12 @@ fn sighup_checkpoints_and_sigterm_checkpoints_and_exits_resumable() {
     start_slow(root, "signalled", &["--checkpoint-every", "1h"]);
     wait_until("the first steps", || step(root, "signalled") > 0);
     let pid = daemon_pid(root, "signalled");
-    // SAFETY: sending a signal has no memory-safety preconditions.
-    assert_eq!(unsafe { libc::kill(pid, libc::SIGHUP) }, 0);
+    signal(pid, Signal::HUP).unwrap();
     wait_until("the SIGHUP checkpoint", || {
         checkpoints(root, "signalled").len() == 1
     });
     assert_eq!(state(root, "signalled"), "running");
-    // SAFETY: as above.
-    assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
+    signal(pid, Signal::TERM).unwrap();
     wait_until("the daemon to exit", || {
         !folder(root, "signalled").is_live()
     });

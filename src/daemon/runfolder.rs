@@ -252,8 +252,7 @@ pub fn unix_s(moment: SystemTime) -> f64 {
 }
 
 fn private_socket_dir() -> PathBuf {
-    // SAFETY: geteuid has no preconditions and cannot fail.
-    let uid = unsafe { libc::geteuid() };
+    let uid = rustix::process::geteuid().as_raw();
     std::env::temp_dir().join(format!("itsdem-{uid}"))
 }
 
@@ -273,8 +272,7 @@ pub fn prepare_socket_dir(socket: &Path) -> Result<()> {
         Err(e) => return Err(e).with_context(|| format!("cannot create {}", dir.display())),
     }
     let meta = std::fs::symlink_metadata(dir)?;
-    // SAFETY: as above.
-    let uid = unsafe { libc::geteuid() };
+    let uid = rustix::process::geteuid().as_raw();
     if !meta.is_dir() || meta.uid() != uid || meta.mode() & 0o077 != 0 {
         bail!(
             "{} is not a private folder of uid {uid}; remove it",

@@ -49,12 +49,11 @@ pub fn bind(path: &Path) -> Result<std::os::unix::net::UnixListener> {
         Ok(_) => bail!("{} exists and is not a socket; remove it", path.display()),
         Err(_) => {}
     }
-    // SAFETY: umask only swaps the process's file mode mask; no other thread creates files
-    // while the daemon sets up its socket.
-    let old_mask = unsafe { libc::umask(0o177) };
+    // The socket is created with mode 0600 from the start: no other thread creates files
+    // while the daemon sets up its socket, so the process-wide mask can be swapped here.
+    let old_mask = rustix::process::umask(rustix::fs::Mode::from_raw_mode(0o177));
     let bound = std::os::unix::net::UnixListener::bind(path);
-    // SAFETY: as above.
-    unsafe { libc::umask(old_mask) };
+    rustix::process::umask(old_mask);
     let listener = bound.with_context(|| format!("cannot listen on {}", path.display()))?;
     std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600))?;
     listener.set_nonblocking(true)?;
@@ -112,8 +111,7 @@ async fn next_request(conn: &mut Connection) -> Option<Result<ClientMessage, Str
 
 async fn client(stream: UnixStream, shared: &Shared) -> Result<()> {
     let peer = stream.peer_cred()?.uid();
-    // SAFETY: geteuid has no preconditions and cannot fail.
-    let own = unsafe { libc::geteuid() };
+    let own = rustix::process::geteuid().as_raw();
     let mut conn = Connection::new(stream);
     if !uid_allowed(peer, own) {
         return refuse(

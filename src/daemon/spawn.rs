@@ -31,9 +31,7 @@ pub fn detach(folder: &RunFolder, extra: &[OsString]) -> Result<u32> {
     // closure allocates nothing.
     unsafe {
         command.pre_exec(|| {
-            if libc::setsid() == -1 {
-                return Err(std::io::Error::last_os_error());
-            }
+            rustix::process::setsid()?;
             Ok(())
         });
     }
