@@ -11,7 +11,7 @@ use crate::model::Simulation;
 
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {
-    /// Config file (default: configs/mdc19.toml).
+    /// Config file.
     #[arg(default_value = "configs/mdc19.toml")]
     pub config: PathBuf,
     /// Override the disc diameter (mm) to bench finer or coarser discretisations.
@@ -21,7 +21,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..))]
     pub steps: u64,
     /// Worker threads (default: all cores).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::at_least_one::<usize>)]
     pub threads: Option<usize>,
     /// Print one JSON object.
     #[arg(long)]

@@ -37,6 +37,7 @@ pub fn init_worker_threads(threads: Option<usize>) -> anyhow::Result<()> {
 }
 
 pub mod bench;
+pub mod cli;
 pub mod config;
 pub mod daemon;
 pub mod model;

@@ -16,12 +16,25 @@ use itsdem::tui::{self, AttachArgs};
 #[command(
     name = "itsdem",
     version,
-    about = "DEM simulation of the indirect tensile strength test of asphalt mixtures"
+    about = "DEM simulation of the indirect tensile strength test of asphalt mixtures",
+    after_help = "Exit status: 0 on success, 1 when the work fails (a config that does not \
+                  validate, a missing run, an unreachable daemon), 2 when the command line is \
+                  wrong (clap's usage errors, bad values such as --threads 0)."
 )]
 struct Cli {
     #[command(subcommand)]
     command: Command,
 }
+
+const ATTACH_KEYS: &str = "\
+Keys:
+  p      pause / continue the run
+  s      write a checkpoint now
+  x      stop the run (asks y/n; checkpoint, then end)
+  d, q   detach: the run goes on
+  ?      help on the screen (any key closes it)
+
+attach needs a terminal; for a plain stream of figures use `itsdem status NAME --follow`.";
 
 #[derive(Subcommand)]
 enum Command {
@@ -38,6 +51,7 @@ enum Command {
     /// Start a long run as a daemon with periodic checkpoints.
     Run(RunArgs),
     /// Continue a run (or every unfinished run) from its newest good checkpoint.
+    #[command(override_usage = "itsdem resume [OPTIONS] <NAME>\n       itsdem resume [OPTIONS] --all")]
     Resume(ResumeArgs),
     /// List the runs with their state.
     Ls(LsArgs),
@@ -52,6 +66,7 @@ enum Command {
     /// Checkpoint and end a run (it can be resumed later).
     Stop(NameArgs),
     /// Watch and steer a run in a terminal UI (d detaches, the run goes on).
+    #[command(after_help = ATTACH_KEYS)]
     Attach(AttachArgs),
 }
 

@@ -22,7 +22,7 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Worker threads (default: all cores).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::at_least_one::<usize>)]
     pub threads: Option<usize>,
     /// Stop after this many steps.
     #[arg(long)]

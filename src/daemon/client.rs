@@ -202,6 +202,7 @@ pub struct LsArgs {
 #[derive(Debug, clap::Args)]
 pub struct StatusArgs {
     /// The run's name.
+    #[arg(value_parser = crate::cli::run_name)]
     pub name: String,
     /// Print one JSON object (one per line with --follow).
     #[arg(long)]
@@ -217,6 +218,7 @@ pub struct StatusArgs {
 #[derive(Debug, clap::Args)]
 pub struct NameArgs {
     /// The run's name.
+    #[arg(value_parser = crate::cli::run_name)]
     pub name: String,
     /// Folder holding the runs (default: $ITSDEM_HOME, else ./checkpoints).
     #[arg(long)]

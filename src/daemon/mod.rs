@@ -36,15 +36,15 @@ pub struct RunArgs {
     /// Config file (e.g. configs/mdc19.toml).
     pub config: PathBuf,
     /// Name of the run (default: CONFIG-sSEED).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::run_name)]
     pub name: Option<String>,
     /// Seed of the specimen (default: the config's).
     #[arg(long)]
     pub seed: Option<u64>,
     /// Worker threads (default: all cores).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::at_least_one::<usize>)]
     pub threads: Option<usize>,
-    /// Wall time between checkpoints: 30s, 10m, 1h.
+    /// Wall time between checkpoints: 30s, 10m, 1h, 2d or 1h 30m.
     #[arg(long, default_value = "10m", value_parser = parse_duration)]
     pub checkpoint_every: Duration,
     /// End the run after this many steps.
@@ -61,15 +61,20 @@ pub struct RunArgs {
 #[derive(Debug, clap::Args)]
 pub struct ResumeArgs {
     /// The run to resume.
-    #[arg(required_unless_present = "all", conflicts_with = "all")]
+    #[arg(
+        required_unless_present = "all",
+        conflicts_with = "all",
+        value_parser = crate::cli::run_name
+    )]
     pub name: Option<String>,
     /// Resume every run that is neither finished nor stopped by its user.
     #[arg(long)]
     pub all: bool,
     /// Worker threads from now on (default: as the run had).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::at_least_one::<usize>)]
     pub threads: Option<usize>,
-    /// Wall time between checkpoints from now on (default: as the run had).
+    /// Wall time between checkpoints from now on: 30s, 10m, 1h, 2d or 1h 30m (default: as
+    /// the run had).
     #[arg(long, value_parser = parse_duration)]
     pub checkpoint_every: Option<Duration>,
     /// Stay attached to the terminal.
@@ -80,42 +85,20 @@ pub struct ResumeArgs {
     pub dir: Option<PathBuf>,
 }
 
-/// Parses a wall time like `30s`, `10m`, `1h` or `1d` (a whole number and a unit).
+/// Parses a wall time such as `30s`, `10m`, `1h`, `2d` or `1h 30m` (humantime's syntax);
+/// zero is refused.
 pub fn parse_duration(text: &str) -> Result<Duration, String> {
-    let text = text.trim();
-    let split = text
-        .find(|c: char| !c.is_ascii_digit())
-        .ok_or_else(|| format!("{text:?} has no unit; write e.g. 30s, 10m or 1h"))?;
-    let (number, unit) = text.split_at(split);
-    let n: u64 = number
-        .parse()
-        .map_err(|_| format!("{text:?} does not start with a whole number"))?;
-    let seconds = match unit {
-        "s" => 1,
-        "m" => 60,
-        "h" => 3600,
-        "d" => 86400,
-        _ => return Err(format!("{text:?}: unknown unit {unit:?}; use s, m, h or d")),
-    };
-    if n == 0 {
+    let duration = humantime::parse_duration(text.trim())
+        .map_err(|e| format!("{text:?}: {e}; write e.g. 30s, 10m, 1h or 2d"))?;
+    if duration.is_zero() {
         return Err(format!("{text:?} must be longer than zero"));
     }
-    n.checked_mul(seconds)
-        .map(Duration::from_secs)
-        .ok_or_else(|| format!("{text:?} is too long"))
-}
-
-fn check_threads(threads: Option<usize>) -> Result<()> {
-    if threads == Some(0) {
-        bail!("--threads must be at least 1");
-    }
-    Ok(())
+    Ok(duration)
 }
 
 /// `itsdem run`: creates the run's folder, then drives it here (`--foreground`) or in a
 /// detached daemon.
 pub fn run(args: RunArgs) -> Result<()> {
-    check_threads(args.threads)?;
     let (config, given) = Config::load_with_text(&args.config)?;
     let seed = args.seed.unwrap_or(config.seed);
     let name = args
@@ -157,7 +140,6 @@ fn print_started(folder: &RunFolder, pid: u32) {
 
 /// `itsdem resume`: continues one run, or every run neither finished nor stopped.
 pub fn resume(args: ResumeArgs) -> Result<()> {
-    check_threads(args.threads)?;
     let root = root(args.dir.as_deref());
     let Some(name) = &args.name else {
         return resume_all(&root, &args);
@@ -236,20 +218,11 @@ mod tests {
     fn durations_parse_with_their_unit() {
         assert_eq!(parse_duration("30s"), Ok(Duration::from_secs(30)));
         assert_eq!(parse_duration("10m"), Ok(Duration::from_secs(600)));
-        assert_eq!(parse_duration("1h"), Ok(Duration::from_secs(3600)));
+        assert_eq!(parse_duration("1h 30m"), Ok(Duration::from_secs(5400)));
         assert_eq!(parse_duration("2d"), Ok(Duration::from_secs(172_800)));
-        for bad in [
-            "",
-            "10",
-            "m",
-            "0s",
-            "1.5h",
-            "10 m",
-            "5x",
-            "-1s",
-            "99999999999999999999d",
-        ] {
-            assert!(parse_duration(bad).is_err(), "{bad:?}");
+        for bad in ["", "10", "m", "0s", "5x", "-1s", "99999999999999999999d"] {
+            let e = parse_duration(bad).unwrap_err();
+            assert!(e.contains("e.g. 30s") || e.contains("zero"), "{bad:?}: {e}");
         }
     }
 

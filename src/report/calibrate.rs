@@ -22,22 +22,22 @@ pub struct CalibrateArgs {
     /// The config to calibrate (e.g. configs/mdc19.toml); it is read, never written.
     pub config: PathBuf,
     /// Target mean ITS (kPa), e.g. the laboratory 554.57 of MDC-19.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::positive)]
     pub target_its_kpa: f64,
     /// Seeds per trial factor: 1..=N.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = crate::cli::at_least_one::<u64>)]
     pub seeds: u64,
     /// Stop once the mean ITS is within this many percent of the target.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = crate::cli::positive)]
     pub tolerance_pct: f64,
     /// Largest number of trial factors.
-    #[arg(long, default_value_t = 6)]
+    #[arg(long, default_value_t = 6, value_parser = crate::cli::at_least_one::<usize>)]
     pub max_iterations: usize,
     /// Specimens run at the same time.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, value_parser = crate::cli::at_least_one::<usize>)]
     pub jobs: usize,
     /// Worker threads of each job.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = crate::cli::at_least_one::<usize>)]
     pub threads_per_job: usize,
     /// Folder for the trial runs (default: out/calibrate-CONFIG).
     #[arg(long)]

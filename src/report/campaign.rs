@@ -31,13 +31,13 @@ pub struct CampaignArgs {
     #[arg(required = true)]
     pub configs: Vec<PathBuf>,
     /// Seeds per config: 1..=N.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = crate::cli::at_least_one::<u64>)]
     pub seeds: u64,
     /// Specimens run at the same time.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, value_parser = crate::cli::at_least_one::<usize>)]
     pub jobs: usize,
     /// Worker threads of each job.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = crate::cli::at_least_one::<usize>)]
     pub threads_per_job: usize,
     /// Campaign folder: one subfolder per specimen, campaign.csv and campaign.md.
     #[arg(long, default_value = "out/campaign")]

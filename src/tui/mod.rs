@@ -30,6 +30,7 @@ pub use open::attach;
 #[derive(Debug, Clone, clap::Args)]
 pub struct AttachArgs {
     /// The run; without it, the only live run, or a list to pick from.
+    #[arg(value_parser = crate::cli::run_name)]
     pub name: Option<String>,
     /// Folder holding the runs (default: $ITSDEM_HOME, else ./checkpoints).
     #[arg(long)]

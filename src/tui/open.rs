@@ -15,8 +15,22 @@ use crate::tui::app::{App, Connection, Look};
 use crate::tui::picker::{run_picker, PickEntry, PickOutcome, Picker};
 use crate::tui::{look_from_env, run_screen, AttachArgs, TerminalSession};
 
+/// Fails with a plain reason when there is no terminal to draw on or to read keys from.
+fn check_terminal() -> Result<()> {
+    use std::io::IsTerminal;
+    let hint = "use `itsdem status NAME --follow` for a plain stream of figures";
+    if !std::io::stdout().is_terminal() {
+        bail!("itsdem attach draws on a terminal, and its output is not one; {hint}");
+    }
+    if !std::io::stdin().is_terminal() && std::fs::File::open("/dev/tty").is_err() {
+        bail!("itsdem attach reads keys from a terminal, and it has none; {hint}");
+    }
+    Ok(())
+}
+
 /// `itsdem attach`.
 pub fn attach(args: AttachArgs) -> Result<()> {
+    check_terminal()?;
     let root = root(args.dir.as_deref());
     let look = look_from_env(args.ascii);
     let folder = match &args.name {

@@ -1,0 +1,114 @@
+//! The command line as a user meets it: help texts and exit statuses (2 for a wrong command
+//! line, 1 for work that fails).
+
+mod common;
+
+use std::process::{Command, Output, Stdio};
+
+/// Runs itsdem in an empty folder that is also its runs root, with no terminal.
+fn itsdem(args: &[&str]) -> Output {
+    let root = tempfile::tempdir().unwrap();
+    Command::new(env!("CARGO_BIN_EXE_itsdem"))
+        .args(args)
+        .current_dir(root.path())
+        .env("ITSDEM_HOME", root.path())
+        .stdin(Stdio::null())
+        .output()
+        .expect("itsdem runs")
+}
+
+fn help(args: &[&str]) -> String {
+    let out = itsdem(args);
+    assert!(out.status.success(), "{args:?}");
+    String::from_utf8(out.stdout).unwrap()
+}
+
+/// Runs itsdem expecting the exit status `code`; returns its stderr.
+fn exits(code: i32, args: &[&str]) -> String {
+    let out = itsdem(args);
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(out.status.code(), Some(code), "itsdem {args:?}: {stderr}");
+    stderr
+}
+
+#[test]
+fn the_help_documents_the_exit_statuses() {
+    let text = help(&["--help"]);
+    assert!(text.contains("Exit status"), "{text}");
+    assert!(text.contains("1 when") && text.contains("2 when"), "{text}");
+}
+
+#[test]
+fn bench_shows_its_default_config_once() {
+    let text = help(&["bench", "--help"]);
+    assert_eq!(text.matches("configs/mdc19.toml").count(), 1, "{text}");
+}
+
+#[test]
+fn resume_shows_both_forms() {
+    let text = help(&["resume", "--help"]);
+    assert!(text.contains("itsdem resume [OPTIONS] <NAME>"), "{text}");
+    assert!(text.contains("itsdem resume [OPTIONS] --all"), "{text}");
+}
+
+#[test]
+fn attach_lists_its_keys() {
+    let text = help(&["attach", "--help"]);
+    for key in ["pause / continue", "write a checkpoint", "stop the run", "detach"] {
+        assert!(text.contains(key), "{key}: {text}");
+    }
+}
+
+#[test]
+fn checkpoint_intervals_may_be_days() {
+    for command in ["run", "resume"] {
+        let text = help(&[command, "--help"]);
+        assert!(text.contains("2d"), "{command}: {text}");
+    }
+}
+
+#[test]
+fn a_wrong_command_line_exits_with_2_and_says_what_is_wrong() {
+    let smoke = common::repo_path("configs/smoke.toml");
+    let smoke = smoke.to_str().unwrap();
+    for (args, says) in [
+        (vec!["simulate", smoke, "--threads", "0"], "--threads"),
+        (vec!["run", smoke, "--threads", "0"], "--threads"),
+        (vec!["run", smoke, "--checkpoint-every", "10"], "--checkpoint-every"),
+        (vec!["run", smoke, "--checkpoint-every", "0s"], "longer than zero"),
+        (vec!["run", smoke, "--name", "a/b"], "--name"),
+        (vec!["campaign", smoke, "--jobs", "0"], "--jobs"),
+        (vec!["campaign", smoke, "--seeds", "0"], "--seeds"),
+        (vec!["calibrate", smoke, "--target-its-kpa", "-5"], "--target-its-kpa"),
+        (vec!["status", "../x"], "run name"),
+        (vec!["resume"], "--all"),
+        (vec!["resume", "x", "--all"], "cannot be used with"),
+        (vec!["simulate"], "<CONFIG>"),
+        (vec!["frobnicate"], "unrecognized subcommand"),
+    ] {
+        let stderr = exits(2, &args);
+        assert!(stderr.contains(says), "{args:?} should say {says:?}: {stderr}");
+    }
+}
+
+#[test]
+fn work_that_fails_exits_with_1_and_names_the_cause() {
+    for (args, says) in [
+        (vec!["simulate", "no-such.toml"], "no-such.toml"),
+        (vec!["status", "nothing"], "no run named \"nothing\""),
+        (vec!["stop", "nothing"], "no run named \"nothing\""),
+        (vec!["report", "no-such-folder"], "no-such-folder"),
+    ] {
+        let stderr = exits(1, &args);
+        assert!(stderr.starts_with("error: "), "{args:?}: {stderr}");
+        assert!(stderr.contains(says), "{args:?} should say {says:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+}
+
+#[test]
+fn attach_without_a_terminal_says_so() {
+    let stderr = exits(1, &["attach", "some-run"]);
+    assert!(stderr.contains("terminal"), "{stderr}");
+    assert!(stderr.contains("status NAME --follow"), "{stderr}");
+}
