@@ -240,6 +240,9 @@ fn start_status_pause_continue_save_stop() {
         assert!(s.get(key).is_some(), "status --json lacks {key}: {s}");
     }
     wait_until("the first steps", || step(root, "life") > 0);
+    let pid = daemon_pid(root, "life");
+    assert_eq!(s["pid"].as_i64(), Some(i64::from(pid)), "{s}");
+    assert!(ok(root, &["status", "life"]).contains(&format!("daemon pid    {pid}")));
 
     let said = ok(root, &["pause", "life"]);
     assert!(said.contains("paused"), "{said}");
@@ -272,6 +275,8 @@ fn start_status_pause_continue_save_stop() {
     assert!(said.contains("stopped"), "{said}");
     wait_until("the daemon to exit", || !folder(root, "life").is_live());
     assert_eq!(state(root, "life"), "stopped");
+    assert!(status(root, "life")["pid"].is_null());
+    assert_eq!(folder(root, "life").read_record().unwrap().pid, None);
     assert!(!root.join("life/control.sock").exists());
     assert!(root.join("life/history.csv").is_file());
     assert!(!root.join("life/summary.json").exists());
@@ -280,6 +285,26 @@ fn start_status_pause_continue_save_stop() {
     assert_eq!(step(root, "life"), final_step);
     let err = fails(root, &["pause", "life"]);
     assert!(err.contains("no live daemon"), "{err}");
+}
+
+#[test]
+fn follow_on_a_finished_run_prints_its_result() {
+    let root = TestRoot::new();
+    let root = root.path();
+    start(root, "done", &["--foreground"]);
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("done/summary.json")).unwrap())
+            .unwrap();
+    let line = ok(root, &["status", "done", "--follow", "--json"]);
+    let lines: Vec<&str> = line.lines().collect();
+    assert_eq!(lines.len(), 1, "{line}");
+    let v: Value = serde_json::from_str(lines[0]).unwrap();
+    assert_eq!(v["state"], "finished");
+    assert_eq!(v["its_kpa"], summary["its_kpa"]);
+    assert!(v["pid"].is_null());
+    let text = ok(root, &["status", "done", "--follow"]);
+    let its = format!("ITS {:.1} kPa", summary["its_kpa"].as_f64().unwrap());
+    assert!(text.starts_with("finished step") && text.contains(&its), "{text}");
 }
 
 #[test]

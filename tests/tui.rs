@@ -1126,6 +1126,51 @@ mod from_files {
     }
 
     #[test]
+    fn status_ls_and_the_screen_give_the_same_its_past_the_peak() {
+        let root = tempfile::tempdir().unwrap();
+        let folder = RunFolder::create(root.path(), "past-peak").unwrap();
+        let status = fixture_status(RunState::Paused);
+        folder
+            .write_record(&RunRecord {
+                name: "past-peak".to_string(),
+                mixture: status.mixture.clone(),
+                seed: status.seed,
+                config_hash: status.config_hash.clone(),
+                threads: Some(1),
+                checkpoint_every_s: 600,
+                max_steps: None,
+                state: RunState::Paused,
+                pid: Some(999_999),
+                status: Some(status),
+            })
+            .unwrap();
+        let itsdem = |args: &[&str]| {
+            let out = std::process::Command::new(env!("CARGO_BIN_EXE_itsdem"))
+                .args(args)
+                .arg("--dir")
+                .arg(root.path())
+                .output()
+                .unwrap();
+            assert!(out.status.success(), "{args:?}");
+            String::from_utf8(out.stdout).unwrap()
+        };
+        let json: serde_json::Value =
+            serde_json::from_str(&itsdem(&["status", "past-peak", "--json"])).unwrap();
+        assert_eq!(json["its_kpa"], 987.6);
+        // The daemon that wrote the record is gone: its pid is not shown.
+        assert!(json["pid"].is_null(), "{json}");
+        assert!(itsdem(&["status", "past-peak"]).contains("987.6 kPa (from the peak so far)"));
+        assert!(itsdem(&["ls"]).contains(" 987.6 "));
+        let look = Look {
+            glyphs: Glyphs::Ascii,
+            color: false,
+        };
+        let (app, _) = app_from_files(&folder, look).unwrap();
+        let text = lines(&draw(&app, 80, 24));
+        assert!(text[2].contains("ITS 987.6 kPa"), "{}", text[2]);
+    }
+
+    #[test]
     fn a_damaged_history_is_reported_not_fatal() {
         let root = tempfile::tempdir().unwrap();
         let (folder, _) = run_folder(root.path(), RunState::Finished);

@@ -10,6 +10,7 @@ use serde::Serialize;
 use tokio::net::UnixStream;
 
 use crate::daemon::checkpoint;
+use crate::model::view::Telemetry;
 use crate::daemon::runfolder::{age_s, root, RunFolder};
 use crate::protocol::{
     ClientMessage, Connection, LinkError, RunState, RunStatus, ServerMessage, PROTOCOL_VERSION,
@@ -119,12 +120,15 @@ pub struct RunView {
     pub mixture: String,
     pub seed: u64,
     pub state: RunState,
+    /// Process id of the live daemon (None when no daemon drives the run).
+    pub pid: Option<u32>,
     pub step: u64,
     pub sim_time_s: f64,
     pub top_displacement_mm: f64,
     pub load_n: f64,
     pub peak_load_n: f64,
-    /// ITS of the finished run (kPa).
+    /// ITS from the peak load so far (kPa), the final ITS once the run has finished; None
+    /// before the specimen carries any load.
     pub its_kpa: Option<f64>,
     pub broken_bonds: u32,
     pub wall_s: f64,
@@ -145,12 +149,13 @@ impl RunView {
             mixture: status.map_or_else(String::new, |s| s.mixture.clone()),
             seed: status.map_or(0, |s| s.seed),
             state,
+            pid: None,
             step: t.map_or(0, |t| t.step),
             sim_time_s: t.map_or(0.0, |t| t.sim_time_s),
             top_displacement_mm: t.map_or(0.0, |t| t.top_displacement_mm),
             load_n: t.map_or(0.0, |t| t.load_top_n),
             peak_load_n: t.map_or(0.0, |t| t.peak_load_n),
-            its_kpa: t.filter(|_| state == RunState::Finished).map(|t| t.its_kpa),
+            its_kpa: t.and_then(its_so_far),
             broken_bonds: t.map_or(0, |t| t.broken.total()),
             wall_s: status.map_or(0.0, |s| s.wall_s),
             steps_per_s: status.map_or(0.0, |s| s.steps_per_s),
@@ -163,6 +168,12 @@ impl RunView {
     }
 }
 
+/// The ITS a run's figures give: from the peak load so far, None before any load. `ls`,
+/// `status` and the attach screen all show this one figure.
+pub fn its_so_far(t: &Telemetry) -> Option<f64> {
+    (t.peak_load_n > 0.0).then_some(t.its_kpa)
+}
+
 /// The view of one run: from its daemon when it lives, else from its record.
 pub async fn view(folder: &RunFolder) -> Result<RunView> {
     let record = folder.read_record()?;
@@ -172,7 +183,9 @@ pub async fn view(folder: &RunFolder) -> Result<RunView> {
         })
         .await;
         if let Ok(Ok(status)) = asked {
-            return Ok(RunView::new(folder, status.state, Some(&status)));
+            let mut view = RunView::new(folder, status.state, Some(&status));
+            view.pid = record.pid;
+            return Ok(view);
         }
     }
     let state = folder.shown_state(&record);
@@ -316,7 +329,15 @@ fn print_view(v: &RunView) {
     );
     say!("  broken bonds  {}", v.broken_bonds);
     if let Some(its) = v.its_kpa {
-        say!("  ITS           {its:.1} kPa");
+        let basis = if v.state == RunState::Finished {
+            ""
+        } else {
+            " (from the peak so far)"
+        };
+        say!("  ITS           {its:.1} kPa{basis}");
+    }
+    if let Some(pid) = v.pid {
+        say!("  daemon pid    {pid}");
     }
     if let Some(reason) = &v.stop_reason {
         say!("  stop reason   {reason}");
@@ -343,35 +364,57 @@ pub fn status(args: StatusArgs) -> Result<()> {
     Ok(())
 }
 
-/// Prints a line per streamed update until the daemon closes the connection.
+/// One line of `status --follow`.
+fn follow_line(v: &RunView, json: bool) -> Result<String> {
+    if json {
+        return Ok(serde_json::to_string(v)?);
+    }
+    let mut line = format!(
+        "{} step {} travel {:.4} mm load {:.2} N peak {:.2} N broken {}",
+        v.state.as_str(),
+        v.step,
+        v.top_displacement_mm,
+        v.load_n,
+        v.peak_load_n,
+        v.broken_bonds
+    );
+    if let Some(its) = v.its_kpa {
+        line.push_str(&format!(" ITS {its:.1} kPa"));
+    }
+    if let Some(reason) = &v.stop_reason {
+        line.push_str(&format!(" stop {reason}"));
+    }
+    Ok(line)
+}
+
+/// Prints a line per streamed update until the daemon closes the connection. A run without
+/// a live daemon (finished, stopped, crashed) gets one line from its folder.
 async fn follow(folder: &RunFolder, json: bool) -> Result<()> {
     use std::io::Write;
-    let mut client = Client::connect(folder).await?;
+    let mut client = match Client::connect(folder).await {
+        Ok(client) => client,
+        // The daemon may have exited between the check and the connection.
+        Err(e) if folder.is_live() => return Err(e),
+        Err(_) => {
+            say!("{}", follow_line(&view(folder).await?, json)?);
+            return Ok(());
+        }
+    };
     client
         .send(&ClientMessage::Subscribe {
             interval_ms: 500,
             crack_map_every: 0,
         })
         .await?;
+    let pid = folder.read_record()?.pid;
     let mut stdout = std::io::stdout();
     while let Some(message) = client.receive().await? {
         let ServerMessage::Telemetry { status, .. } = message else {
             continue;
         };
-        let v = RunView::new(folder, status.state, Some(&status));
-        let line = if json {
-            serde_json::to_string(&v)?
-        } else {
-            format!(
-                "{} step {} travel {:.4} mm load {:.2} N peak {:.2} N broken {}",
-                v.state.as_str(),
-                v.step,
-                v.top_displacement_mm,
-                v.load_n,
-                v.peak_load_n,
-                v.broken_bonds
-            )
-        };
+        let mut v = RunView::new(folder, status.state, Some(&status));
+        v.pid = pid;
+        let line = follow_line(&v, json)?;
         if writeln!(stdout, "{line}")
             .and_then(|_| stdout.flush())
             .is_err()

@@ -370,6 +370,8 @@ impl Runner {
             Outcome::Stopped => self.record.state = RunState::Stopped,
             Outcome::Interrupted => {}
         }
+        // The daemon exits next: its pid must not outlive it in the record.
+        self.record.pid = None;
         self.publish();
         self.save_record()?;
         if let Some(to) = self.stop_reply.take() {

@@ -16,6 +16,7 @@ use ratatui::widgets::{
 };
 use ratatui::Frame;
 
+use crate::daemon::client::its_so_far;
 use crate::model::links::BondStatus;
 use crate::protocol::RunState;
 use crate::tui::app::{App, Connection};
@@ -188,7 +189,10 @@ fn render_figures(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
         ("top disp", format!("{:.4} mm", t.top_displacement_mm)),
         ("load", force(t.load_top_n)),
         ("peak", force(t.peak_load_n)),
-        ("ITS", format!("{:.1} kPa", t.its_kpa)),
+        (
+            "ITS",
+            its_so_far(t).map_or("-".to_string(), |its| format!("{its:.1} kPa")),
+        ),
     ];
     let text = vec![figures_line(&first, theme), figures_line(&second, theme)];
     frame.render_widget(
