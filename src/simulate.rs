@@ -1,10 +1,10 @@
 //! `itsdem simulate`: one test in the foreground, from the specimen to the stop rule.
 
-use std::io::{IsTerminal, Write as _};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::config::Config;
 use crate::model::measure::Summary;
@@ -118,19 +118,13 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
         sim.dt
     );
     output::write_geometry(&out, &sim.geometry())?;
-    let tty = std::io::stderr().is_terminal();
-    let mut last_line = 0.0;
+    // Drawn on a terminal only; in a pipe or a log the start and result lines say it all.
+    let bar = ProgressBar::new_spinner();
+    bar.set_style(ProgressStyle::with_template("{spinner} {elapsed_precise} {msg}")?);
     let wall = run_to_end(&mut sim, &out, |sim, wall| {
-        if tty {
-            let _ = write!(std::io::stderr(), "\r{}", progress_line(sim, wall));
-        } else if wall - last_line > 10.0 {
-            note!("{}", progress_line(sim, wall));
-            last_line = wall;
-        }
+        bar.set_message(progress_line(sim, wall));
     })?;
-    if tty {
-        note!();
-    }
+    bar.finish_and_clear();
     let summary = write_results(&sim, &out, &config, wall)?;
     note!(
         "{}: ITS {:.1} kPa (peak {:.2} N at {:.3} mm), {} steps in {:.1} s, stop: {}; results in {}",

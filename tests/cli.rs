@@ -112,3 +112,34 @@ fn attach_without_a_terminal_says_so() {
     assert!(stderr.contains("terminal"), "{stderr}");
     assert!(stderr.contains("status NAME --follow"), "{stderr}");
 }
+
+#[test]
+fn simulate_in_a_pipe_prints_the_specimen_and_the_result_and_writes_its_folder() {
+    let root = tempfile::tempdir().unwrap();
+    let smoke = common::repo_path("configs/smoke.toml");
+    let out = Command::new(env!("CARGO_BIN_EXE_itsdem"))
+        .arg("simulate")
+        .arg(&smoke)
+        .args(["--threads", "1"])
+        .current_dir(root.path())
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    // No progress line in a pipe: it would be stale by the time anyone reads it.
+    assert!(!stderr.contains('\r'), "{stderr:?}");
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert_eq!(lines.len(), 2, "{stderr}");
+    assert!(lines[0].contains("discs") && lines[0].contains("bonds"), "{stderr}");
+    assert!(lines[1].contains("ITS") && lines[1].contains("out/smoke-s"), "{stderr}");
+    let folder = std::fs::read_dir(root.path().join("out"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    for file in ["config.toml", "history.csv", "summary.json", "frames/geometry.bin"] {
+        assert!(folder.join(file).is_file(), "{file} in {}", folder.display());
+    }
+}
