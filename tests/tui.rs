@@ -1,6 +1,8 @@
 //! The attach screen without a daemon: crack map rasterisation, app state and keys, rendering
 //! on ratatui's TestBackend, and the client against a small fake daemon.
 
+use std::time::Instant;
+
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 use ratatui::backend::TestBackend;
 use ratatui::buffer::Buffer;
@@ -12,7 +14,7 @@ use itsdem::model::material::Material;
 use itsdem::model::measure::{BrokenCounts, HistoryRow, StopReason};
 use itsdem::model::view::Telemetry;
 use itsdem::protocol::{ClientMessage, CrackMap, RunState, RunStatus, ServerMessage};
-use itsdem::tui::app::{App, Connection, Look, Request};
+use itsdem::tui::app::{App, Connection, Look, Request, RESULT_SHOWN_FOR};
 use itsdem::tui::client::ClientEvent;
 use itsdem::tui::crackmap::{braille, rasterise, CellKind, Glyphs, Projection, CELL_ASPECT};
 use itsdem::tui::render::render;
@@ -430,6 +432,49 @@ mod keys {
         })));
         assert_eq!(app.last_result.as_deref(), Some("error: disk full"));
     }
+
+    #[test]
+    fn a_result_leaves_the_footer_after_its_time() {
+        let mut app = live_app(RunState::Running, Glyphs::Unicode, true);
+        let start = Instant::now();
+        app.on_key(key('s'));
+        app.expire(start);
+        app.expire(start + RESULT_SHOWN_FOR / 2);
+        assert_eq!(app.last_result.as_deref(), Some("checkpoint requested..."));
+        // A new result gets its own time from when it is first drawn.
+        app.on_event(ClientEvent::Message(Box::new(ServerMessage::Done {
+            message: "checkpoint written".to_string(),
+        })));
+        app.expire(start + RESULT_SHOWN_FOR);
+        app.expire(start + RESULT_SHOWN_FOR * 3 / 2);
+        assert_eq!(app.last_result.as_deref(), Some("checkpoint written"));
+        app.expire(start + RESULT_SHOWN_FOR * 2);
+        assert_eq!(app.last_result, None);
+        let text = lines(&draw(&app, 80, 24));
+        assert!(!text[23].contains('│'), "{}", text[23]);
+    }
+
+    #[test]
+    fn an_ended_run_offers_no_controls() {
+        for state in [RunState::Finished, RunState::Stopped] {
+            let mut app = live_app(state, Glyphs::Unicode, true);
+            for connected in [true, false] {
+                if !connected {
+                    app.on_event(ClientEvent::Disconnected {
+                        reason: "the daemon closed the connection".to_string(),
+                    });
+                }
+                let text = lines(&draw(&app, 80, 24));
+                assert!(text[23].starts_with(" d detach ? help"), "{}", text[23]);
+                for c in ['p', 's', 'x'] {
+                    assert_eq!(app.on_key(key(c)), None);
+                    let said = format!("the run is {}: nothing to control", state.as_str());
+                    assert_eq!(app.last_result.as_deref(), Some(said.as_str()));
+                }
+                assert!(!app.confirm_stop);
+            }
+        }
+    }
 }
 
 mod state {
@@ -759,6 +804,94 @@ mod screen {
         );
         let text = lines(&draw(&empty, 80, 24));
         assert!(text[3].contains("connecting"));
+    }
+
+    /// The rows of the crack map's box: (first column, first row, last column, last row).
+    fn map_box(text: &[String]) -> (usize, usize, usize, usize) {
+        let (left, top) = find(text, "┌ crack map").unwrap();
+        let chars: Vec<char> = text[top].chars().collect();
+        let right = (left + 1..chars.len()).find(|&c| chars[c] == '┐').unwrap();
+        let bottom = (top + 1..text.len())
+            .find(|&r| text[r].chars().nth(left) == Some('└'))
+            .unwrap();
+        (left, top, right, bottom)
+    }
+
+    #[test]
+    fn at_60_by_20_nothing_is_cut() {
+        let mut app = live_app(RunState::Running, Glyphs::Unicode, true);
+        app.say("checkpoint written");
+        let text = lines(&draw(&app, 60, 20));
+        let all = text.join("\n");
+        for whole in [
+            "seed 42 · RUNNING",
+            "steps/s 4567",
+            "checkpoint 42 s ago",
+            "peak 1500.3 N",
+            "ITS 987.6 kPa",
+            "total 20 of 400 (5.0 %)",
+            "tension 15  shear 5",
+            "in mastic 12  at aggr. 8",
+            "⣿crack ▓aggr ░mastic █strip",
+            "x stop d detach ? help",
+            "checkpoint written",
+        ] {
+            assert!(all.contains(whole), "{whole:?} missing:\n{all}");
+        }
+        // Both strips are drawn: on the map's first and last rows.
+        let (left, top, right, bottom) = map_box(&text);
+        let strip = |row: usize| {
+            text[row]
+                .chars()
+                .skip(left + 1)
+                .take(right - left - 1)
+                .filter(|&c| c == '█')
+                .count()
+        };
+        assert!(strip(top + 1) > 0 && strip(bottom - 1) > 0, "{all}");
+    }
+
+    #[test]
+    fn a_long_banner_is_wrapped_whole_at_any_width() {
+        let reason = "cannot reach the daemon of \"fixture-run\" at \
+                      /home/lab/checkpoints/fixture-run/control.sock: Connection refused (os error 111)";
+        for (width, height) in [(120, 30), (80, 24), (60, 20)] {
+            let mut app = live_app(RunState::Running, Glyphs::Unicode, true);
+            app.on_event(ClientEvent::Disconnected {
+                reason: reason.to_string(),
+            });
+            let text = lines(&draw(&app, width, height));
+            let banner: Vec<&str> = text
+                .iter()
+                .skip_while(|l| !l.starts_with("DISCONNECTED"))
+                .take_while(|l| !l.starts_with('┌'))
+                .map(|l| l.trim_end())
+                .collect();
+            assert!(banner.len() >= 2, "{width}: {text:#?}");
+            let words = banner.join(" ");
+            assert!(words.starts_with("DISCONNECTED: cannot reach"), "{width}: {words}");
+            assert!(
+                words.ends_with("(itsdem resume fixture-run)."),
+                "{width}: {words}"
+            );
+            assert!(words.contains("Connection refused (os error 111)"), "{words}");
+        }
+    }
+
+    #[test]
+    fn snapshots_at_60_by_20() {
+        let mut app = live_app(RunState::Running, Glyphs::Unicode, true);
+        app.say("checkpoint written");
+        insta::assert_snapshot!("unicode_60x20", lines(&draw(&app, 60, 20)).join("\n"));
+        let mut app = live_app(RunState::Finished, Glyphs::Ascii, false);
+        app.status.as_mut().unwrap().telemetry.stop_reason = Some(StopReason::PostPeak10Pct);
+        app.connection = Connection::ReadOnly;
+        insta::assert_snapshot!("ascii_60x20", lines(&draw(&app, 60, 20)).join("\n"));
+        let mut app = live_app(RunState::Running, Glyphs::Unicode, true);
+        app.on_event(ClientEvent::Disconnected {
+            reason: "the daemon is not running".to_string(),
+        });
+        insta::assert_snapshot!("disconnected_60x20", lines(&draw(&app, 60, 20)).join("\n"));
     }
 
     #[test]

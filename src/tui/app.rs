@@ -2,12 +2,17 @@
 //! the result of the last command. It changes only through [`App::on_event`] (from the
 //! connection) and [`App::on_key`] (from the keyboard), which returns what to ask the daemon.
 
+use std::time::{Duration, Instant};
+
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 
 use crate::model::measure::HistoryRow;
 use crate::protocol::{ClientMessage, CrackMap, RunState, RunStatus, ServerMessage};
 use crate::tui::client::ClientEvent;
 use crate::tui::crackmap::Glyphs;
+
+/// How long the footer shows the result of a command.
+pub const RESULT_SHOWN_FOR: Duration = Duration::from_secs(10);
 
 /// How the screen is connected to its run.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,6 +58,8 @@ pub struct App {
     pub show_help: bool,
     pub confirm_stop: bool,
     pub last_result: Option<String>,
+    /// When the footer first showed `last_result` (set by [`App::expire`]).
+    pub last_result_shown: Option<Instant>,
     pub look: Look,
 }
 
@@ -67,7 +74,30 @@ impl App {
             show_help: false,
             confirm_stop: false,
             last_result: None,
+            last_result_shown: None,
             look,
+        }
+    }
+
+    /// Shows `text` as the result of the last command.
+    pub fn say(&mut self, text: impl Into<String>) {
+        self.last_result = Some(text.into());
+        self.last_result_shown = None;
+    }
+
+    /// Clears a result that has been on the footer for [`RESULT_SHOWN_FOR`]; a new result
+    /// starts its time at the first call that sees it. Called before every draw.
+    pub fn expire(&mut self, now: Instant) {
+        if self.last_result.is_none() {
+            return;
+        }
+        match self.last_result_shown {
+            None => self.last_result_shown = Some(now),
+            Some(shown) if now.duration_since(shown) >= RESULT_SHOWN_FOR => {
+                self.last_result = None;
+                self.last_result_shown = None;
+            }
+            Some(_) => {}
         }
     }
 
@@ -77,7 +107,7 @@ impl App {
             ClientEvent::Connected { run } => {
                 self.run_name = run;
                 if self.connection != Connection::Connecting {
-                    self.last_result = Some("reconnected to the daemon".to_string());
+                    self.say("reconnected to the daemon");
                 }
                 self.connection = Connection::Live;
             }
@@ -111,10 +141,8 @@ impl App {
                 }
             }
             ServerMessage::CrackMap(map) => self.crack_map = Some(map),
-            ServerMessage::Done { message } => self.last_result = Some(message),
-            ServerMessage::Error { message } => {
-                self.last_result = Some(format!("error: {message}"))
-            }
+            ServerMessage::Done { message } => self.say(message),
+            ServerMessage::Error { message } => self.say(format!("error: {message}")),
         }
     }
 
@@ -154,7 +182,7 @@ impl App {
             if matches!(key.code, KeyCode::Char('y') | KeyCode::Char('Y')) {
                 return self.command(ClientMessage::Stop, "stop requested: checkpoint, then end");
             }
-            self.last_result = Some("stop cancelled".to_string());
+            self.say("stop cancelled");
             return None;
         }
         match key.code {
@@ -174,7 +202,7 @@ impl App {
             KeyCode::Char('s') => self.command(ClientMessage::Save, "checkpoint requested"),
             KeyCode::Char('x') => {
                 if let Some(refusal) = self.refusal() {
-                    self.last_result = Some(refusal);
+                    self.say(refusal);
                 } else {
                     self.confirm_stop = true;
                 }
@@ -184,19 +212,19 @@ impl App {
         }
     }
 
+    /// Whether the run can still be steered (p, s, x): it has not ended and is not shown
+    /// from its files only.
+    pub fn controllable(&self) -> bool {
+        self.ended().is_none() && self.connection != Connection::ReadOnly
+    }
+
     /// Why a command cannot be sent now, if it cannot.
     fn refusal(&self) -> Option<String> {
+        if let Some(state) = self.ended() {
+            return Some(format!("the run is {}: nothing to control", state.as_str()));
+        }
         match &self.connection {
-            Connection::Live => {
-                let state = self.status.as_ref().map(|s| s.state);
-                match state {
-                    Some(RunState::Finished | RunState::Stopped) => Some(format!(
-                        "the run is {}: nothing to control",
-                        state.map_or("", |s| s.as_str())
-                    )),
-                    _ => None,
-                }
-            }
+            Connection::Live => None,
             Connection::Connecting => Some("not connected yet".to_string()),
             Connection::Lost { .. } => Some("not connected: the daemon is not running".to_string()),
             Connection::Refused { reason } => Some(format!("not connected: {reason}")),
@@ -206,10 +234,10 @@ impl App {
 
     fn command(&mut self, message: ClientMessage, pending: &str) -> Option<Request> {
         if let Some(refusal) = self.refusal() {
-            self.last_result = Some(refusal);
+            self.say(refusal);
             return None;
         }
-        self.last_result = Some(format!("{pending}..."));
+        self.say(format!("{pending}..."));
         Some(Request::Send(message))
     }
 

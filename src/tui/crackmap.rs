@@ -171,7 +171,9 @@ pub fn rasterise(map: &CrackMap, width: usize, height: usize) -> CrackGrid {
 }
 
 /// Gives every cell the material of most of the discs that touch it (steel, then aggregate,
-/// win ties); a disc touches the cells its circle overlaps.
+/// win ties); a disc touches the cells its circle overlaps. A cell that holds the centre of a
+/// steel disc is strip whatever the vote, so that the strips stay visible on a small grid,
+/// where one cell spans far more specimen than strip.
 fn paint_materials(map: &CrackMap, projection: &Projection, grid: &mut CrackGrid) {
     // Votes per cell for aggregate, mastic and steel.
     let mut votes = vec![[0u32; 3]; grid.width * grid.height];
@@ -206,6 +208,15 @@ fn paint_materials(map: &CrackMap, projection: &Projection, grid: &mut CrackGrid
         } else {
             CellKind::Empty
         };
+    }
+    for (p, material) in map.positions.iter().zip(&map.materials) {
+        if *material != Material::Steel {
+            continue;
+        }
+        let (col, row) = projection.to_grid(f64::from(p[0]), f64::from(p[1]));
+        if let Some(index) = cell_index(grid, col, row) {
+            grid.cells[index] = CellKind::Strip;
+        }
     }
 }
 

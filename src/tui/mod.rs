@@ -151,6 +151,7 @@ where
         let mut interrupt = signal(SignalKind::interrupt())?;
         let mut tick = tokio::time::interval(Duration::from_secs(1));
         loop {
+            app.expire(std::time::Instant::now());
             session
                 .terminal
                 .draw(|frame| render::render(frame, &app))
@@ -190,7 +191,7 @@ fn handle_key(
     match app.on_key(key) {
         Some(Request::Send(message)) => {
             if requests.send(message).is_err() {
-                app.last_result = Some("not connected".to_string());
+                app.say("not connected");
             }
             true
         }

@@ -160,7 +160,7 @@ pub fn app_from_files(folder: &RunFolder, look: Look) -> Result<(App, RunState)>
         },
     };
     if !notes.is_empty() {
-        app.last_result = Some(notes.join("; "));
+        app.say(notes.join("; "));
     }
     Ok((app, state))
 }

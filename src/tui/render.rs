@@ -28,31 +28,29 @@ pub fn render(frame: &mut Frame, app: &App) {
         color: app.look.color,
     };
     let area = frame.area();
-    let banner = banner_text(app);
-    // One line, or two when the text is longer than the screen is wide.
-    let banner_height = banner.as_ref().map_or(0, |text| {
-        if text.chars().count() > usize::from(area.width) {
-            2
-        } else {
-            1
-        }
+    let width = usize::from(area.width);
+    // The banner in whole words, on as many lines as it takes (at most a third of the screen).
+    let banner: Vec<Line> = banner_text(app).map_or_else(Vec::new, |text| {
+        let options = textwrap::Options::new(width.max(1))
+            .word_splitter(textwrap::WordSplitter::NoHyphenation);
+        textwrap::wrap(&text, options)
+            .into_iter()
+            .map(|line| Line::raw(line.into_owned()))
+            .collect()
     });
+    let banner_height = banner.len().min(usize::from(area.height / 3));
+    let figures = figure_lines(app, width.saturating_sub(2));
     let rows = Layout::vertical([
         Constraint::Length(1),
-        Constraint::Length(2),
-        Constraint::Length(banner_height),
+        Constraint::Length(figures.len().max(2) as u16),
+        Constraint::Length(banner_height as u16),
         Constraint::Min(0),
         Constraint::Length(1),
     ])
     .split(area);
     render_title(frame, rows[0], app, &theme);
-    render_figures(frame, rows[1], app, &theme);
-    if let Some(text) = banner {
-        let paragraph = Paragraph::new(text)
-            .style(theme.alert())
-            .wrap(ratatui::widgets::Wrap { trim: true });
-        frame.render_widget(paragraph, rows[2]);
-    }
+    render_figures(frame, rows[1], &figures, &theme);
+    frame.render_widget(Paragraph::new(banner).style(theme.alert()), rows[2]);
     render_body(frame, rows[3], app, &theme);
     render_footer(frame, rows[4], app, &theme);
     if app.show_help {
@@ -132,24 +130,35 @@ fn banner_text(app: &App) -> Option<String> {
     }
 }
 
+/// The title: run, mixture, seed and state, losing the program's name and then the mixture
+/// and seed when the screen is too narrow for them.
 fn render_title(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
-    let mut spans = vec![Span::raw(format!(" itsdem · {}", app.run_name))];
-    if let Some(status) = &app.status {
-        spans.push(Span::raw(format!(
-            " · {} · seed {} · ",
-            status.mixture, status.seed
-        )));
-        let mut state = status.state.as_str().to_uppercase();
-        if let Some(reason) = status.telemetry.stop_reason {
-            state.push_str(&format!(" ({})", reason.as_str()));
-        }
-        if !matches!(app.connection, Connection::Live | Connection::ReadOnly)
-            && app.ended().is_none()
-        {
-            state.push_str(" (last seen)");
-        }
-        spans.push(Span::styled(state, theme.state(status.state)));
+    let name = &app.run_name;
+    let Some(status) = &app.status else {
+        let text = format!(" itsdem · {name}");
+        frame.render_widget(Paragraph::new(text).style(theme.title()), area);
+        return;
+    };
+    let mut state = status.state.as_str().to_uppercase();
+    if let Some(reason) = status.telemetry.stop_reason {
+        state.push_str(&format!(" ({})", reason.as_str()));
     }
+    if !matches!(app.connection, Connection::Live | Connection::ReadOnly) && app.ended().is_none()
+    {
+        state.push_str(" (last seen)");
+    }
+    let (mixture, seed) = (&status.mixture, status.seed);
+    let prefixes = [
+        format!(" itsdem · {name} · {mixture} · seed {seed} · "),
+        format!(" {name} · {mixture} · seed {seed} · "),
+        format!(" {name} · "),
+    ];
+    let fits = |p: &String| p.chars().count() + state.chars().count() <= usize::from(area.width);
+    let prefix = prefixes.iter().find(|p| fits(p)).unwrap_or(&prefixes[2]);
+    let spans = vec![
+        Span::raw(prefix.clone()),
+        Span::styled(state, theme.state(status.state)),
+    ];
     frame.render_widget(Paragraph::new(Line::from(spans)).style(theme.title()), area);
 }
 
@@ -167,13 +176,26 @@ fn figures_line<'a>(pairs: &[(&'a str, String)], theme: &Theme) -> Line<'a> {
     Line::from(spans)
 }
 
-fn render_figures(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
+type Figure = (&'static str, String);
+
+/// Width of "label value" pairs on one line, two spaces apart.
+fn figures_width(pairs: &[Figure]) -> usize {
+    let words: usize = pairs
+        .iter()
+        .map(|(label, value)| label.chars().count() + 1 + value.chars().count())
+        .sum();
+    words + 2 * pairs.len().saturating_sub(1)
+}
+
+/// The figures in lines of at most `width` characters: the run's progress on one line and
+/// the test's on the next when each fits, else as many figures to a line as fit. Empty before
+/// the first update.
+fn figure_lines(app: &App, width: usize) -> Vec<Vec<Figure>> {
     let Some(status) = &app.status else {
-        frame.render_widget(Paragraph::new(" waiting for the first update..."), area);
-        return;
+        return Vec::new();
     };
     let t = &status.telemetry;
-    let first = [
+    let progress = vec![
         ("step", t.step.to_string()),
         ("sim", format!("{:.4} s", t.sim_time_s)),
         ("wall", clock(status.wall_s)),
@@ -185,7 +207,7 @@ fn render_figures(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
                 .map_or("none".to_string(), |age| format!("{} ago", age_text(age))),
         ),
     ];
-    let second = [
+    let test = vec![
         ("top disp", format!("{:.4} mm", t.top_displacement_mm)),
         ("load", force(t.load_top_n)),
         ("peak", force(t.peak_load_n)),
@@ -194,7 +216,27 @@ fn render_figures(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
             its_so_far(t).map_or("-".to_string(), |its| format!("{its:.1} kPa")),
         ),
     ];
-    let text = vec![figures_line(&first, theme), figures_line(&second, theme)];
+    if figures_width(&progress) <= width && figures_width(&test) <= width {
+        return vec![progress, test];
+    }
+    let mut lines: Vec<Vec<Figure>> = Vec::new();
+    for figure in progress.into_iter().chain(test) {
+        match lines.last_mut() {
+            Some(line) if figures_width(line) + 2 + figures_width(&[figure.clone()]) <= width => {
+                line.push(figure)
+            }
+            _ => lines.push(vec![figure]),
+        }
+    }
+    lines
+}
+
+fn render_figures(frame: &mut Frame, area: Rect, figures: &[Vec<Figure>], theme: &Theme) {
+    if figures.is_empty() {
+        frame.render_widget(Paragraph::new(" waiting for the first update..."), area);
+        return;
+    }
+    let text: Vec<Line> = figures.iter().map(|l| figures_line(l, theme)).collect();
     frame.render_widget(
         Paragraph::new(text),
         area.inner(ratatui::layout::Margin::new(1, 0)),
@@ -202,12 +244,17 @@ fn render_figures(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
 }
 
 fn render_body(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
-    let left_width = (area.width * 11 / 20).max(44).min(area.width);
+    // Below 80 columns the crack map keeps room for its compact legend.
+    let left_width = if area.width >= 80 {
+        area.width * 11 / 20
+    } else {
+        area.width.saturating_sub((area.width * 9 / 20).max(29))
+    };
     let columns =
         Layout::horizontal([Constraint::Length(left_width), Constraint::Min(0)]).split(area);
     let spark_height = if area.height >= 26 { 2 } else { 1 };
     let left = Layout::vertical([
-        Constraint::Min(6),
+        Constraint::Min(4),
         Constraint::Length(spark_height),
         Constraint::Length(spark_height),
         Constraint::Length(5),
@@ -236,9 +283,12 @@ fn max_of(values: &[f64]) -> f64 {
 }
 
 fn render_chart(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
-    let block = Block::default()
-        .borders(Borders::ALL)
-        .title(" load (N) vs vertical strain (%) ");
+    let title = if area.width >= 35 {
+        " load (N) vs vertical strain (%) "
+    } else {
+        " load (N) vs strain (%) "
+    };
+    let block = Block::default().borders(Borders::ALL).title(title);
     let points = app.load_strain_points();
     if points.is_empty() {
         frame.render_widget(Paragraph::new("no history yet").block(block), area);
@@ -301,7 +351,7 @@ fn render_sparkline(
         Layout::horizontal([Constraint::Length(SPARK_LABEL), Constraint::Min(0)]).split(area);
     let label = Line::from(vec![
         Span::styled(format!(" {name:<7}"), theme.label()),
-        Span::styled(format!("{max_label:>10}"), theme.value()),
+        Span::styled(format!("{max_label:>9} "), theme.value()),
     ]);
     frame.render_widget(Paragraph::new(label), columns[0]);
     let top = max_of(values);
@@ -357,6 +407,31 @@ fn render_counts(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
     };
     let number = |n: u32| Span::styled(format!("{n:>7}"), theme.value());
     let label = |s: &'static str| Span::styled(s, theme.label());
+    if area.width < 43 {
+        // Narrow: shorter labels, numbers as they come.
+        let value = |n: u32| Span::styled(n.to_string(), theme.value());
+        let lines = vec![
+            Line::from(vec![
+                label("total "),
+                value(b.total()),
+                Span::raw(format!(" of {} ({share:.1} %)", t.bonds)),
+            ]),
+            Line::from(vec![
+                label("tension "),
+                value(b.tension()),
+                label("  shear "),
+                value(b.shear()),
+            ]),
+            Line::from(vec![
+                label("in mastic "),
+                value(b.mastic_mastic()),
+                label("  at aggr. "),
+                value(b.mastic_aggregate()),
+            ]),
+        ];
+        frame.render_widget(Paragraph::new(lines).block(block), area);
+        return;
+    }
     let lines = vec![
         Line::from(vec![
             label("total           "),
@@ -382,15 +457,30 @@ fn render_counts(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
 fn crack_legend(glyphs: Glyphs) -> &'static str {
     match glyphs {
         Glyphs::Unicode => " ⣿ crack ▓ aggr ░ mastic █ strip ",
-        Glyphs::Ascii => " X/x crack # aggr . mastic = strip ",
+        Glyphs::Ascii => " X crack # aggr . mastic = strip ",
+    }
+}
+
+/// The legend without the spaces after each sign, for narrow maps.
+fn compact_legend(glyphs: Glyphs) -> &'static str {
+    match glyphs {
+        Glyphs::Unicode => "⣿crack ▓aggr ░mastic █strip",
+        Glyphs::Ascii => "Xcrack #aggr .mastic =strip",
     }
 }
 
 fn render_crack_map(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
+    // The legend sits in the bottom border, between the corners, when it fits there;
+    // otherwise it is only in the help (?).
+    let room = usize::from(area.width.saturating_sub(2));
+    let legend = [crack_legend(app.look.glyphs), compact_legend(app.look.glyphs)]
+        .into_iter()
+        .find(|l| l.chars().count() <= room)
+        .unwrap_or("");
     let block = Block::default()
         .borders(Borders::ALL)
         .title(" crack map ")
-        .title_bottom(crack_legend(app.look.glyphs));
+        .title_bottom(legend);
     let inner = block.inner(area);
     frame.render_widget(block, area);
     let Some(map) = &app.crack_map else {
@@ -423,6 +513,8 @@ fn render_footer(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
     let paused = app.status.as_ref().map(|s| s.state) == Some(RunState::Paused);
     let keys: &[(&str, &str)] = if app.connection == Connection::ReadOnly {
         &[("q", "quit"), ("?", "help")]
+    } else if !app.controllable() {
+        &[("d", "detach"), ("?", "help")]
     } else {
         &[
             ("p", if paused { "continue" } else { "pause" }),
@@ -431,6 +523,14 @@ fn render_footer(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
             ("d", "detach"),
             ("?", "help"),
         ]
+    };
+    let keys_width: usize = keys.iter().map(|(k, a)| 2 + k.len() + a.len()).sum();
+    // A result too long to share the line with every key keeps only the help key beside it.
+    let keys = match &app.last_result {
+        Some(result) if keys_width + 4 + result.chars().count() > usize::from(area.width) => {
+            &keys[keys.len() - 1..]
+        }
+        _ => keys,
     };
     let mut spans = Vec::new();
     for &(key, action) in keys {
@@ -459,6 +559,8 @@ fn render_help(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
             Glyphs::Unicode => "  red: broken in tension, yellow: in shear",
             Glyphs::Ascii => "  X: broken in tension, x: in shear",
         }),
+        Line::raw("  narrow screens count \"in mastic\" (mastic–mastic bonds)"),
+        Line::raw("  and \"at aggr.\" (mastic–aggregate bonds)"),
         Line::raw(""),
         Line::raw(format!(
             "Run {} · itsdem {}",
