@@ -51,7 +51,9 @@ enum Command {
     /// Start a long run as a daemon with periodic checkpoints.
     Run(RunArgs),
     /// Continue a run (or every unfinished run) from its newest good checkpoint.
-    #[command(override_usage = "itsdem resume [OPTIONS] <NAME>\n       itsdem resume [OPTIONS] --all")]
+    #[command(
+        override_usage = "itsdem resume [OPTIONS] <NAME>\n       itsdem resume [OPTIONS] --all"
+    )]
     Resume(ResumeArgs),
     /// List the runs with their state.
     Ls(LsArgs),

@@ -120,7 +120,9 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
     output::write_geometry(&out, &sim.geometry())?;
     // Drawn on a terminal only; in a pipe or a log the start and result lines say it all.
     let bar = ProgressBar::new_spinner();
-    bar.set_style(ProgressStyle::with_template("{spinner} {elapsed_precise} {wide_msg}")?);
+    bar.set_style(ProgressStyle::with_template(
+        "{spinner} {elapsed_precise} {wide_msg}",
+    )?);
     let wall = run_to_end(&mut sim, &out, |sim, wall| {
         bar.set_message(progress_line(sim, wall));
     })?;

@@ -54,7 +54,12 @@ fn resume_shows_both_forms() {
 #[test]
 fn attach_lists_its_keys() {
     let text = help(&["attach", "--help"]);
-    for key in ["pause / continue", "write a checkpoint", "stop the run", "detach"] {
+    for key in [
+        "pause / continue",
+        "write a checkpoint",
+        "stop the run",
+        "detach",
+    ] {
         assert!(text.contains(key), "{key}: {text}");
     }
 }
@@ -74,12 +79,21 @@ fn a_wrong_command_line_exits_with_2_and_says_what_is_wrong() {
     for (args, says) in [
         (vec!["simulate", smoke, "--threads", "0"], "--threads"),
         (vec!["run", smoke, "--threads", "0"], "--threads"),
-        (vec!["run", smoke, "--checkpoint-every", "10"], "--checkpoint-every"),
-        (vec!["run", smoke, "--checkpoint-every", "0s"], "longer than zero"),
+        (
+            vec!["run", smoke, "--checkpoint-every", "10"],
+            "--checkpoint-every",
+        ),
+        (
+            vec!["run", smoke, "--checkpoint-every", "0s"],
+            "longer than zero",
+        ),
         (vec!["run", smoke, "--name", "a/b"], "--name"),
         (vec!["campaign", smoke, "--jobs", "0"], "--jobs"),
         (vec!["campaign", smoke, "--seeds", "0"], "--seeds"),
-        (vec!["calibrate", smoke, "--target-its-kpa", "-5"], "--target-its-kpa"),
+        (
+            vec!["calibrate", smoke, "--target-its-kpa", "-5"],
+            "--target-its-kpa",
+        ),
         (vec!["status", "../x"], "run name"),
         (vec!["resume"], "--all"),
         (vec!["resume", "x", "--all"], "cannot be used with"),
@@ -87,7 +101,10 @@ fn a_wrong_command_line_exits_with_2_and_says_what_is_wrong() {
         (vec!["frobnicate"], "unrecognized subcommand"),
     ] {
         let stderr = exits(2, &args);
-        assert!(stderr.contains(says), "{args:?} should say {says:?}: {stderr}");
+        assert!(
+            stderr.contains(says),
+            "{args:?} should say {says:?}: {stderr}"
+        );
     }
 }
 
@@ -101,7 +118,10 @@ fn work_that_fails_exits_with_1_and_names_the_cause() {
     ] {
         let stderr = exits(1, &args);
         assert!(stderr.starts_with("error: "), "{args:?}: {stderr}");
-        assert!(stderr.contains(says), "{args:?} should say {says:?}: {stderr}");
+        assert!(
+            stderr.contains(says),
+            "{args:?} should say {says:?}: {stderr}"
+        );
         assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
     }
 }
@@ -131,15 +151,30 @@ fn simulate_in_a_pipe_prints_the_specimen_and_the_result_and_writes_its_folder()
     assert!(!stderr.contains('\r'), "{stderr:?}");
     let lines: Vec<&str> = stderr.lines().collect();
     assert_eq!(lines.len(), 2, "{stderr}");
-    assert!(lines[0].contains("discs") && lines[0].contains("bonds"), "{stderr}");
-    assert!(lines[1].contains("ITS") && lines[1].contains("out/smoke-s"), "{stderr}");
+    assert!(
+        lines[0].contains("discs") && lines[0].contains("bonds"),
+        "{stderr}"
+    );
+    assert!(
+        lines[1].contains("ITS") && lines[1].contains("out/smoke-s"),
+        "{stderr}"
+    );
     let folder = std::fs::read_dir(root.path().join("out"))
         .unwrap()
         .next()
         .unwrap()
         .unwrap()
         .path();
-    for file in ["config.toml", "history.csv", "summary.json", "frames/geometry.bin"] {
-        assert!(folder.join(file).is_file(), "{file} in {}", folder.display());
+    for file in [
+        "config.toml",
+        "history.csv",
+        "summary.json",
+        "frames/geometry.bin",
+    ] {
+        assert!(
+            folder.join(file).is_file(),
+            "{file} in {}",
+            folder.display()
+        );
     }
 }

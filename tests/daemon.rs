@@ -304,7 +304,10 @@ fn follow_on_a_finished_run_prints_its_result() {
     assert!(v["pid"].is_null());
     let text = ok(root, &["status", "done", "--follow"]);
     let its = format!("ITS {:.1} kPa", summary["its_kpa"].as_f64().unwrap());
-    assert!(text.starts_with("finished step") && text.contains(&its), "{text}");
+    assert!(
+        text.starts_with("finished step") && text.contains(&its),
+        "{text}"
+    );
 }
 
 #[test]

@@ -18,7 +18,10 @@ fn links(text: &str) -> Vec<String> {
 
 #[test]
 fn every_linked_file_exists() {
-    let mut documents = vec![common::repo_path("README.md"), common::repo_path("CHANGELOG.md")];
+    let mut documents = vec![
+        common::repo_path("README.md"),
+        common::repo_path("CHANGELOG.md"),
+    ];
     for entry in std::fs::read_dir(common::repo_path("docs")).unwrap() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "md") {
@@ -43,7 +46,11 @@ fn the_readme_gives_the_commands_ci_runs() {
     let readme = std::fs::read_to_string(common::repo_path("README.md")).unwrap();
     let ci = std::fs::read_to_string(common::repo_path(".ci/run")).unwrap();
     assert!(ci.contains("cargo test --release"));
-    for command in ["cargo install --path .", "cargo test --release", "itsdem simulate"] {
+    for command in [
+        "cargo install --path .",
+        "cargo test --release",
+        "itsdem simulate",
+    ] {
         assert!(readme.contains(command), "README.md lacks {command:?}");
     }
 }

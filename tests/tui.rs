@@ -869,12 +869,18 @@ mod screen {
                 .collect();
             assert!(banner.len() >= 2, "{width}: {text:#?}");
             let words = banner.join(" ");
-            assert!(words.starts_with("DISCONNECTED: cannot reach"), "{width}: {words}");
+            assert!(
+                words.starts_with("DISCONNECTED: cannot reach"),
+                "{width}: {words}"
+            );
             assert!(
                 words.ends_with("(itsdem resume fixture-run)."),
                 "{width}: {words}"
             );
-            assert!(words.contains("Connection refused (os error 111)"), "{words}");
+            assert!(
+                words.contains("Connection refused (os error 111)"),
+                "{words}"
+            );
         }
     }
 

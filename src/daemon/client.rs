@@ -10,8 +10,8 @@ use serde::Serialize;
 use tokio::net::UnixStream;
 
 use crate::daemon::checkpoint;
-use crate::model::view::Telemetry;
 use crate::daemon::runfolder::{age_s, root, RunFolder};
+use crate::model::view::Telemetry;
 use crate::protocol::{
     ClientMessage, Connection, LinkError, RunState, RunStatus, ServerMessage, PROTOCOL_VERSION,
 };

@@ -143,8 +143,7 @@ fn render_title(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
     if let Some(reason) = status.telemetry.stop_reason {
         state.push_str(&format!(" ({})", reason.as_str()));
     }
-    if !matches!(app.connection, Connection::Live | Connection::ReadOnly) && app.ended().is_none()
-    {
+    if !matches!(app.connection, Connection::Live | Connection::ReadOnly) && app.ended().is_none() {
         state.push_str(" (last seen)");
     }
     let (mixture, seed) = (&status.mixture, status.seed);
@@ -222,7 +221,10 @@ fn figure_lines(app: &App, width: usize) -> Vec<Vec<Figure>> {
     let mut lines: Vec<Vec<Figure>> = Vec::new();
     for figure in progress.into_iter().chain(test) {
         match lines.last_mut() {
-            Some(line) if figures_width(line) + 2 + figures_width(&[figure.clone()]) <= width => {
+            Some(line)
+                if figures_width(line) + 2 + figures_width(std::slice::from_ref(&figure))
+                    <= width =>
+            {
                 line.push(figure)
             }
             _ => lines.push(vec![figure]),
@@ -473,10 +475,13 @@ fn render_crack_map(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
     // The legend sits in the bottom border, between the corners, when it fits there;
     // otherwise it is only in the help (?).
     let room = usize::from(area.width.saturating_sub(2));
-    let legend = [crack_legend(app.look.glyphs), compact_legend(app.look.glyphs)]
-        .into_iter()
-        .find(|l| l.chars().count() <= room)
-        .unwrap_or("");
+    let legend = [
+        crack_legend(app.look.glyphs),
+        compact_legend(app.look.glyphs),
+    ]
+    .into_iter()
+    .find(|l| l.chars().count() <= room)
+    .unwrap_or("");
     let block = Block::default()
         .borders(Borders::ALL)
         .title(" crack map ")
