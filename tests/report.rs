@@ -382,6 +382,13 @@ fn assert_clean_error(out: &Output, expected: &[&str]) {
     }
 }
 
+fn assert_usage_error(out: &Output, option: &str) {
+    let text = stderr(out);
+    assert_eq!(out.status.code(), Some(2), "{text}");
+    assert!(text.starts_with("error: invalid value"), "{text}");
+    assert!(text.contains(option), "expected `{option}` in: {text}");
+}
+
 #[test]
 fn bad_input_gets_an_error_naming_the_problem() {
     let dir = scratch("bad-input");
@@ -465,7 +472,8 @@ fn bad_input_gets_an_error_naming_the_problem() {
         ]),
         &["configs/nope.toml"],
     );
-    assert_clean_error(
+    // Bad values on the command line are usage errors (exit status 2).
+    assert_usage_error(
         &itsdem(&[
             "campaign",
             SMOKE,
@@ -474,11 +482,11 @@ fn bad_input_gets_an_error_naming_the_problem() {
             "--out",
             dir.join("c").to_str().unwrap(),
         ]),
-        &["--jobs must be at least 1"],
+        "--jobs",
     );
-    assert_clean_error(
+    assert_usage_error(
         &itsdem(&["calibrate", SMOKE, "--target-its-kpa", "0"]),
-        &["--target-its-kpa must be a positive number"],
+        "--target-its-kpa",
     );
 }
 
