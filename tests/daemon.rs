@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 use itsdem::daemon::checkpoint;
 use itsdem::daemon::runfolder::RunFolder;
 use itsdem::protocol::{self, ClientMessage, ServerMessage, PROTOCOL_VERSION};
+use rustix::process::Signal;
 use serde_json::Value;
 
 const BIN: &str = env!("CARGO_BIN_EXE_itsdem");
@@ -45,8 +46,7 @@ impl Drop for TestRoot {
                 continue;
             }
             if let Some(pid) = run.read_record().ok().and_then(|r| r.pid) {
-                // SAFETY: sending a signal has no memory-safety preconditions.
-                unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+                let _ = signal(pid as i32, Signal::KILL);
             }
         }
     }
@@ -133,9 +133,14 @@ fn daemon_pid(root: &Path, name: &str) -> i32 {
     folder(root, name).read_record().unwrap().pid.unwrap() as i32
 }
 
+/// Sends `sig` to the process `pid`.
+fn signal(pid: i32, sig: Signal) -> rustix::io::Result<()> {
+    let pid = rustix::process::Pid::from_raw(pid).expect("a daemon's pid is positive");
+    rustix::process::kill_process(pid, sig)
+}
+
 fn sigkill(pid: i32) {
-    // SAFETY: sending a signal has no memory-safety preconditions.
-    assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
+    signal(pid, Signal::KILL).unwrap();
 }
 
 fn checkpoints(root: &Path, name: &str) -> Vec<PathBuf> {
@@ -235,6 +240,9 @@ fn start_status_pause_continue_save_stop() {
         assert!(s.get(key).is_some(), "status --json lacks {key}: {s}");
     }
     wait_until("the first steps", || step(root, "life") > 0);
+    let pid = daemon_pid(root, "life");
+    assert_eq!(s["pid"].as_i64(), Some(i64::from(pid)), "{s}");
+    assert!(ok(root, &["status", "life"]).contains(&format!("daemon pid    {pid}")));
 
     let said = ok(root, &["pause", "life"]);
     assert!(said.contains("paused"), "{said}");
@@ -267,6 +275,8 @@ fn start_status_pause_continue_save_stop() {
     assert!(said.contains("stopped"), "{said}");
     wait_until("the daemon to exit", || !folder(root, "life").is_live());
     assert_eq!(state(root, "life"), "stopped");
+    assert!(status(root, "life")["pid"].is_null());
+    assert_eq!(folder(root, "life").read_record().unwrap().pid, None);
     assert!(!root.join("life/control.sock").exists());
     assert!(root.join("life/history.csv").is_file());
     assert!(!root.join("life/summary.json").exists());
@@ -275,6 +285,29 @@ fn start_status_pause_continue_save_stop() {
     assert_eq!(step(root, "life"), final_step);
     let err = fails(root, &["pause", "life"]);
     assert!(err.contains("no live daemon"), "{err}");
+}
+
+#[test]
+fn follow_on_a_finished_run_prints_its_result() {
+    let root = TestRoot::new();
+    let root = root.path();
+    start(root, "done", &["--foreground"]);
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("done/summary.json")).unwrap())
+            .unwrap();
+    let line = ok(root, &["status", "done", "--follow", "--json"]);
+    let lines: Vec<&str> = line.lines().collect();
+    assert_eq!(lines.len(), 1, "{line}");
+    let v: Value = serde_json::from_str(lines[0]).unwrap();
+    assert_eq!(v["state"], "finished");
+    assert_eq!(v["its_kpa"], summary["its_kpa"]);
+    assert!(v["pid"].is_null());
+    let text = ok(root, &["status", "done", "--follow"]);
+    let its = format!("ITS {:.1} kPa", summary["its_kpa"].as_f64().unwrap());
+    assert!(
+        text.starts_with("finished step") && text.contains(&its),
+        "{text}"
+    );
 }
 
 #[test]
@@ -590,8 +623,7 @@ fn resume_all_skips_finished_and_stopped_runs() {
 
 #[test]
 fn a_client_of_another_user_is_refused() {
-    // SAFETY: geteuid has no preconditions.
-    if unsafe { libc::geteuid() } != 0 || !Path::new("/usr/bin/setpriv").exists() {
+    if !rustix::process::geteuid().is_root() || !Path::new("/usr/bin/setpriv").exists() {
         println!("skipped: needs root and setpriv to run a client as user nobody");
         return;
     }
@@ -645,14 +677,12 @@ fn sighup_checkpoints_and_sigterm_checkpoints_and_exits_resumable() {
     start_slow(root, "signalled", &["--checkpoint-every", "1h"]);
     wait_until("the first steps", || step(root, "signalled") > 0);
     let pid = daemon_pid(root, "signalled");
-    // SAFETY: sending a signal has no memory-safety preconditions.
-    assert_eq!(unsafe { libc::kill(pid, libc::SIGHUP) }, 0);
+    signal(pid, Signal::HUP).unwrap();
     wait_until("the SIGHUP checkpoint", || {
         checkpoints(root, "signalled").len() == 1
     });
     assert_eq!(state(root, "signalled"), "running");
-    // SAFETY: as above.
-    assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
+    signal(pid, Signal::TERM).unwrap();
     wait_until("the daemon to exit", || {
         !folder(root, "signalled").is_live()
     });
