@@ -41,7 +41,7 @@ fn checkpoints(c: &mut Criterion) {
     });
     let path = checkpoint::list(dir.path()).unwrap().pop().unwrap().1;
     group.bench_function("read_and_verify", |b| {
-        b.iter(|| checkpoint::load(&path, &hash).unwrap())
+        b.iter(|| checkpoint::load(&path, &hash, sim.seed).unwrap())
     });
     group.finish();
 }

@@ -28,11 +28,27 @@ pub fn run_name(config_stem: &str, seed: u64) -> String {
     format!("{config_stem}-s{seed}")
 }
 
+/// Start of the names of [`write_atomic`]'s temporary files.
+pub const TEMPORARY_PREFIX: &str = ".tmp";
+/// Length of the random part of a temporary file's name.
+const TEMPORARY_RANDOM: usize = 6;
+
+/// Whether `name` is the name of one of [`write_atomic`]'s temporary files (left behind when
+/// the process was killed mid-write): `.tmp` and six letters or digits.
+pub fn is_temporary_name(name: &str) -> bool {
+    name.strip_prefix(TEMPORARY_PREFIX).is_some_and(|rest| {
+        rest.len() == TEMPORARY_RANDOM && rest.bytes().all(|b| b.is_ascii_alphanumeric())
+    })
+}
+
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder, fsync, rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     use std::io::Write;
     let dir = path.parent().unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)
+    let mut tmp = tempfile::Builder::new()
+        .prefix(TEMPORARY_PREFIX)
+        .rand_bytes(TEMPORARY_RANDOM)
+        .tempfile_in(dir)
         .with_context(|| format!("cannot create a temporary file in {}", dir.display()))?;
     tmp.write_all(bytes)
         .with_context(|| format!("cannot write {}", path.display()))?;

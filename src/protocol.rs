@@ -24,7 +24,7 @@ use crate::model::material::Material;
 use crate::model::measure::HistoryRow;
 use crate::model::view::Telemetry;
 
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 /// Largest payload either side accepts (bytes).
 pub const MAX_FRAME_BYTES: usize = 16 * 1024 * 1024;
 
@@ -38,6 +38,9 @@ pub enum RunState {
     Stopped,
     /// The daemon is gone without finishing: `itsdem resume NAME` continues it.
     CrashedResumable,
+    /// The daemon is gone and its last start was refused (an unreadable or incompatible
+    /// checkpoint, lost checkpoints); resuming fails again until the cause is dealt with.
+    Blocked,
 }
 
 impl RunState {
@@ -48,6 +51,7 @@ impl RunState {
             RunState::Finished => "finished",
             RunState::Stopped => "stopped",
             RunState::CrashedResumable => "crashed-resumable",
+            RunState::Blocked => "blocked",
         }
     }
 }
@@ -88,6 +92,9 @@ pub struct RunStatus {
     pub wall_s: f64,
     pub steps_per_s: f64,
     pub last_checkpoint_age_s: Option<f64>,
+    /// Why the last checkpoint attempt failed, if it did (cleared by the next success).
+    #[serde(default)]
+    pub last_checkpoint_error: Option<String>,
     pub config_hash: String,
 }
 

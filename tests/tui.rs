@@ -296,6 +296,7 @@ fn fixture_status(state: RunState) -> RunStatus {
         wall_s: 3723.0,
         steps_per_s: 4567.0,
         last_checkpoint_age_s: Some(42.0),
+        last_checkpoint_error: None,
         config_hash: "abc".to_string(),
     }
 }
@@ -580,6 +581,24 @@ mod screen {
         ] {
             assert!(figures.contains(part), "{part:?} not in\n{figures}");
         }
+    }
+
+    #[test]
+    fn header_shows_a_failed_checkpoint() {
+        let mut app = live_app(RunState::Running, Glyphs::Unicode, true);
+        let mut status = fixture_status(RunState::Running);
+        status.last_checkpoint_error = Some("No space left on device".to_string());
+        app.on_event(ClientEvent::Message(Box::new(ServerMessage::Telemetry {
+            status,
+            recent: Vec::new(),
+            crack_map: None,
+        })));
+        let text = lines(&draw(&app, 160, 24));
+        assert!(
+            text[1].contains("checkpoint FAILED: No space left on device"),
+            "{}",
+            text[1]
+        );
     }
 
     #[test]
@@ -1072,6 +1091,9 @@ mod from_files {
                 state,
                 pid: None,
                 status: Some(status),
+                checkpointed_step: None,
+                socket: None,
+                blocked: None,
             })
             .unwrap();
         itsdem::output::write_history(&folder.dir, sim.history()).unwrap();

@@ -154,9 +154,15 @@ pub fn read_header(bytes: &[u8]) -> Result<(Header, usize), String> {
     Ok((header, r.at))
 }
 
-/// Verifies and decodes a checkpoint file's bytes for a run whose config hash is
-/// `config_hash`.
-pub fn decode(path: &Path, bytes: &[u8], config_hash: &str) -> Result<Checkpoint, CheckpointError> {
+/// Verifies and decodes a checkpoint file's bytes for the run of config hash `config_hash`
+/// and specimen seed `seed`: both decide the trajectory, so a checkpoint of another config or
+/// another seed is incompatible.
+pub fn decode(
+    path: &Path,
+    bytes: &[u8],
+    config_hash: &str,
+    seed: u64,
+) -> Result<Checkpoint, CheckpointError> {
     let corrupt = |reason: String| CheckpointError::Corrupt {
         path: path.to_path_buf(),
         reason,
@@ -215,16 +221,47 @@ pub fn decode(path: &Path, bytes: &[u8], config_hash: &str) -> Result<Checkpoint
             simulation.steps()
         )));
     }
+    if simulation.seed != seed {
+        return Err(incompatible(format!(
+            "holds the specimen of seed {}, but this run's seed is {seed}",
+            simulation.seed
+        )));
+    }
     Ok(Checkpoint { header, simulation })
 }
 
+/// Reads a file of the run folder without following a symbolic link in its place: the
+/// daemon only acts on files that are really in the run's folder.
+pub fn read_no_follow(path: &Path) -> std::io::Result<Vec<u8>> {
+    use std::io::Read;
+    use std::os::unix::fs::OpenOptionsExt;
+    let mut file = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NOFOLLOW)
+        .open(path)
+        .map_err(explain_symlink)?;
+    let mut bytes = Vec::new();
+    file.read_to_end(&mut bytes)?;
+    Ok(bytes)
+}
+
+/// Gives the error of opening a symbolic link with `O_NOFOLLOW` (ELOOP) words a user
+/// understands.
+pub fn explain_symlink(e: std::io::Error) -> std::io::Error {
+    if e.raw_os_error() == Some(libc::ELOOP) {
+        std::io::Error::other("it is a symbolic link, which itsdem does not follow")
+    } else {
+        e
+    }
+}
+
 /// Reads, verifies and decodes one checkpoint file.
-pub fn load(path: &Path, config_hash: &str) -> Result<Checkpoint, CheckpointError> {
-    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
+pub fn load(path: &Path, config_hash: &str, seed: u64) -> Result<Checkpoint, CheckpointError> {
+    let bytes = read_no_follow(path).map_err(|source| CheckpointError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    decode(path, &bytes, config_hash)
+    decode(path, &bytes, config_hash, seed)
 }
 
 /// The checkpoint files of a run folder, oldest first, with their sequence numbers.
@@ -247,18 +284,39 @@ pub fn list(dir: &Path) -> std::io::Result<Vec<(u64, PathBuf)>> {
     Ok(found)
 }
 
+/// A checkpoint written, and what rotation could not remove.
+#[derive(Debug)]
+pub struct Written {
+    pub path: PathBuf,
+    /// Older entries that should have gone but could not (the checkpoint itself is safe).
+    pub rotation_problems: Vec<String>,
+}
+
 /// Writes a checkpoint as the newest of the folder (atomically: temporary file, fsync, rename,
-/// fsync of the folder) and removes all but the newest [`KEEP`]. Returns its path.
-pub fn write(dir: &Path, bytes: &[u8]) -> anyhow::Result<PathBuf> {
+/// fsync of the folder) and removes the regular files among all but the newest [`KEEP`].
+/// Anything else in the way of rotation (a folder, a link) is left alone and reported in
+/// [`Written::rotation_problems`]; it does not make the checkpoint fail.
+pub fn write(dir: &Path, bytes: &[u8]) -> anyhow::Result<Written> {
     let existing = list(dir)?;
     let seq = existing.last().map_or(1, |(s, _)| s + 1);
     let path = dir.join(format!("{PREFIX}{seq:08}{SUFFIX}"));
     output::write_atomic(&path, bytes)?;
+    let mut rotation_problems = Vec::new();
     let all = list(dir)?;
     for (_, old) in &all[..all.len().saturating_sub(KEEP)] {
-        std::fs::remove_file(old)?;
+        let removed = match std::fs::symlink_metadata(old) {
+            Ok(meta) if meta.is_file() => std::fs::remove_file(old),
+            Ok(_) => Err(std::io::Error::other("not a regular file; left alone")),
+            Err(e) => Err(e),
+        };
+        if let Err(e) = removed {
+            rotation_problems.push(format!("cannot remove the old {}: {e}", old.display()));
+        }
     }
-    Ok(path)
+    Ok(Written {
+        path,
+        rotation_problems,
+    })
 }
 
 /// The newest checkpoint of a folder that verifies, and the newer ones that did not.
@@ -270,22 +328,26 @@ pub struct Loaded {
 
 /// Loads the newest checkpoint that verifies, going back past corrupt ones. An incompatible
 /// checkpoint stops the search with an error: an older one would not fit any better, and
-/// starting afresh would drop the run's progress.
-pub fn load_newest(dir: &Path, config_hash: &str) -> Result<Loaded, CheckpointError> {
+/// starting afresh would drop the run's progress. So does a file that cannot be read: a read
+/// error says nothing about the bytes, and passing over the file would let rotation delete
+/// the good ones behind it.
+pub fn load_newest(dir: &Path, config_hash: &str, seed: u64) -> Result<Loaded, CheckpointError> {
     let files = list(dir).map_err(|source| CheckpointError::Io {
         path: dir.to_path_buf(),
         source,
     })?;
     let mut rejected = Vec::new();
     for (_, path) in files.into_iter().rev() {
-        match load(&path, config_hash) {
+        match load(&path, config_hash, seed) {
             Ok(checkpoint) => {
                 return Ok(Loaded {
                     checkpoint: Some((path, checkpoint)),
                     rejected,
                 })
             }
-            Err(e @ CheckpointError::Incompatible { .. }) => return Err(e),
+            Err(e @ (CheckpointError::Incompatible { .. } | CheckpointError::Io { .. })) => {
+                return Err(e)
+            }
             Err(e) => rejected.push(e),
         }
     }
@@ -295,20 +357,62 @@ pub fn load_newest(dir: &Path, config_hash: &str) -> Result<Loaded, CheckpointEr
     })
 }
 
-/// Renames a rejected checkpoint out of the sequence (it is kept, with [`CORRUPT_SUFFIX`]).
+/// Renames a rejected checkpoint out of the sequence. It is kept as `NAME.corrupt`, or, when
+/// a file of that name was set aside before, as `NAME.corrupt.2`, `.corrupt.3` and so on:
+/// a set-aside file is never replaced. The caller holds the run's lock, so no other itsdem
+/// process renames into the folder meanwhile.
 pub fn set_aside(path: &Path) -> std::io::Result<PathBuf> {
-    let mut aside = path.as_os_str().to_owned();
-    aside.push(CORRUPT_SUFFIX);
-    let aside = PathBuf::from(aside);
-    std::fs::rename(path, &aside)?;
-    Ok(aside)
+    for n in 1u32.. {
+        let mut aside = path.as_os_str().to_owned();
+        aside.push(CORRUPT_SUFFIX);
+        if n > 1 {
+            aside.push(format!(".{n}"));
+        }
+        let aside = PathBuf::from(aside);
+        match std::fs::symlink_metadata(&aside) {
+            Ok(_) => continue,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                std::fs::rename(path, &aside)?;
+                return Ok(aside);
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    unreachable!("u32 names run out only after four billion set-aside files")
+}
+
+/// Removes the temporary files that interrupted atomic writes left in `dir` (names as
+/// [`output::write_atomic`] makes them). Only regular files are removed; a link of that name
+/// is removed as a link. Returns the names removed.
+pub fn remove_temporaries(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+    let mut removed = Vec::new();
+    let entries = match std::fs::read_dir(dir) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(removed),
+        Err(e) => return Err(e),
+    };
+    for entry in entries {
+        let entry = entry?;
+        let name = entry.file_name();
+        if !name.to_str().is_some_and(output::is_temporary_name) {
+            continue;
+        }
+        let kind = entry.file_type()?;
+        if kind.is_file() || kind.is_symlink() {
+            std::fs::remove_file(entry.path())?;
+            removed.push(entry.path());
+        }
+    }
+    Ok(removed)
 }
 
 /// Modification time of the newest checkpoint file, if any.
 pub fn newest_time(dir: &Path) -> Option<std::time::SystemTime> {
     let files = list(dir).ok()?;
     let (_, path) = files.last()?;
-    std::fs::metadata(path).and_then(|m| m.modified()).ok()
+    std::fs::symlink_metadata(path)
+        .and_then(|m| m.modified())
+        .ok()
 }
 
 #[cfg(test)]
@@ -323,6 +427,11 @@ mod tests {
         (sim, config.hash())
     }
 
+    /// The seed of the smoke specimen.
+    fn seed() -> u64 {
+        smoke().0.seed
+    }
+
     fn state_bytes(sim: &Simulation) -> Vec<u8> {
         bincode::serde::encode_to_vec(sim, bincode::config::standard()).unwrap()
     }
@@ -332,7 +441,7 @@ mod tests {
         let (mut original, hash) = smoke();
         original.advance(3000);
         let bytes = encode(&original, &hash, 1.5).unwrap();
-        let restored = decode(Path::new("mem"), &bytes, &hash).unwrap();
+        let restored = decode(Path::new("mem"), &bytes, &hash, original.seed).unwrap();
         assert_eq!(restored.header.step, 3000);
         assert_eq!(restored.header.wall_s, 1.5);
         let mut restored = restored.simulation;
@@ -350,7 +459,7 @@ mod tests {
         let (sim, hash) = smoke();
         let bytes = encode(&sim, &hash, 0.0).unwrap();
         let path = Path::new("x.bin");
-        let reason = |bytes: &[u8]| match decode(path, bytes, &hash) {
+        let reason = |bytes: &[u8]| match decode(path, bytes, &hash, sim.seed) {
             Err(CheckpointError::Corrupt { reason, .. }) => reason,
             other => panic!("expected a corrupt checkpoint, got {other:?}"),
         };
@@ -374,7 +483,7 @@ mod tests {
         let (mut sim, hash) = smoke();
         let clump = sim.list_a_disc_twice();
         let bytes = encode(&sim, &hash, 0.0).unwrap();
-        match decode(Path::new("x.bin"), &bytes, &hash) {
+        match decode(Path::new("x.bin"), &bytes, &hash, sim.seed) {
             Err(CheckpointError::Corrupt { reason, .. }) => assert!(
                 reason.contains(&format!("inconsistent run state: body {clump} lists disc")),
                 "{reason}"
@@ -387,7 +496,7 @@ mod tests {
     fn another_config_is_incompatible() {
         let (sim, hash) = smoke();
         let bytes = encode(&sim, &hash, 0.0).unwrap();
-        let err = decode(Path::new("x"), &bytes, "0123456789abcdef").unwrap_err();
+        let err = decode(Path::new("x"), &bytes, "0123456789abcdef", sim.seed).unwrap_err();
         assert!(
             matches!(&err, CheckpointError::Incompatible { reason, .. } if reason.contains(&hash)),
             "{err}"
@@ -410,7 +519,7 @@ mod tests {
             vec![3, 4, 5]
         );
 
-        let loaded = load_newest(dir.path(), &hash).unwrap();
+        let loaded = load_newest(dir.path(), &hash, sim.seed).unwrap();
         assert!(loaded.rejected.is_empty());
         assert_eq!(loaded.checkpoint.unwrap().1.header.step, steps[4]);
 
@@ -427,7 +536,7 @@ mod tests {
         bytes[middle] ^= 0x01;
         std::fs::write(&files[1].1, bytes).unwrap();
 
-        let loaded = load_newest(dir.path(), &hash).unwrap();
+        let loaded = load_newest(dir.path(), &hash, sim.seed).unwrap();
         let (path, checkpoint) = loaded.checkpoint.unwrap();
         assert_eq!(path, files[0].1);
         assert_eq!(checkpoint.header.step, steps[2]);
@@ -441,6 +550,101 @@ mod tests {
         write(dir.path(), &encode(&sim, &hash, 0.0).unwrap()).unwrap();
         let files = list(dir.path()).unwrap();
         let (_, newest_path) = files.last().unwrap();
-        assert_eq!(load(newest_path, &hash).unwrap().header.step, sim.steps());
+        assert_eq!(
+            load(newest_path, &hash, sim.seed).unwrap().header.step,
+            sim.steps()
+        );
+    }
+
+    #[test]
+    fn another_seed_is_incompatible() {
+        let (sim, hash) = smoke();
+        let bytes = encode(&sim, &hash, 0.0).unwrap();
+        let other = sim.seed + 1;
+        let err = decode(Path::new("x"), &bytes, &hash, other).unwrap_err();
+        assert!(
+            matches!(&err, CheckpointError::Incompatible { reason, .. }
+                if reason.contains(&format!("seed {}", sim.seed)) && reason.contains(&format!("seed is {other}"))),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn an_unreadable_newest_stops_the_search_instead_of_falling_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let (mut sim, hash) = smoke();
+        sim.advance(10);
+        write(dir.path(), &encode(&sim, &hash, 0.0).unwrap()).unwrap();
+        // A folder in the newest checkpoint's place: reading it fails with EISDIR, an I/O
+        // error like EACCES or EIO, which chmod cannot produce for root.
+        let unreadable = dir.path().join("checkpoint-00000002.bin");
+        std::fs::create_dir(&unreadable).unwrap();
+        match load_newest(dir.path(), &hash, sim.seed) {
+            Err(CheckpointError::Io { path, .. }) => assert_eq!(path, unreadable),
+            other => panic!("expected a read error, got {other:?}"),
+        }
+        // A symbolic link in a checkpoint's place is not followed.
+        std::fs::remove_dir(&unreadable).unwrap();
+        let good = dir.path().join("checkpoint-00000001.bin");
+        std::os::unix::fs::symlink(&good, &unreadable).unwrap();
+        let err = load_newest(dir.path(), &hash, sim.seed).unwrap_err();
+        assert!(err.to_string().contains("symbolic link"), "{err}");
+        assert!(good.is_file());
+    }
+
+    #[test]
+    fn a_set_aside_file_is_never_replaced() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("checkpoint-00000004.bin");
+        std::fs::write(&path, b"first damage").unwrap();
+        let first = set_aside(&path).unwrap();
+        std::fs::write(&path, b"second damage").unwrap();
+        let second = set_aside(&path).unwrap();
+        assert_ne!(first, second);
+        assert!(second.to_string_lossy().ends_with(".bin.corrupt.2"));
+        assert_eq!(std::fs::read(&first).unwrap(), b"first damage");
+        assert_eq!(std::fs::read(&second).unwrap(), b"second damage");
+    }
+
+    #[test]
+    fn rotation_passes_over_what_it_cannot_remove() {
+        let dir = tempfile::tempdir().unwrap();
+        let (mut sim, hash) = smoke();
+        std::fs::create_dir(dir.path().join("checkpoint-00000000.bin")).unwrap();
+        for _ in 0..2 {
+            sim.advance(10);
+            let written = write(dir.path(), &encode(&sim, &hash, 0.0).unwrap()).unwrap();
+            assert!(written.rotation_problems.is_empty());
+        }
+        sim.advance(10);
+        let written = write(dir.path(), &encode(&sim, &hash, 0.0).unwrap()).unwrap();
+        assert_eq!(
+            written.rotation_problems.len(),
+            1,
+            "{:?}",
+            written.rotation_problems
+        );
+        assert!(written.rotation_problems[0].contains("checkpoint-00000000.bin"));
+        assert_eq!(load(&written.path, &hash, seed()).unwrap().header.step, 30);
+        assert!(dir.path().join("checkpoint-00000000.bin").is_dir());
+    }
+
+    #[test]
+    fn temporaries_of_interrupted_writes_are_removed_and_nothing_else() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("history.csv");
+        output::write_atomic(&file, b"kept").unwrap();
+        let mut left = tempfile::Builder::new()
+            .prefix(output::TEMPORARY_PREFIX)
+            .tempfile_in(dir.path())
+            .unwrap();
+        std::io::Write::write_all(&mut left, b"half a checkpoint").unwrap();
+        let (_, left_path) = left.keep().unwrap();
+        std::fs::write(dir.path().join(".tmpnotours.txt"), b"a user's").unwrap();
+        let removed = remove_temporaries(dir.path()).unwrap();
+        assert_eq!(removed, vec![left_path.clone()]);
+        assert!(!left_path.exists());
+        assert!(dir.path().join(".tmpnotours.txt").is_file());
+        assert_eq!(std::fs::read(&file).unwrap(), b"kept");
     }
 }

@@ -10,13 +10,38 @@ use serde::Serialize;
 use tokio::net::UnixStream;
 
 use crate::daemon::checkpoint;
-use crate::daemon::runfolder::{age_s, root, RunFolder};
+use crate::daemon::runfolder::{self, age_s, root, RunFolder};
 use crate::protocol::{
     ClientMessage, Connection, LinkError, RunState, RunStatus, ServerMessage, PROTOCOL_VERSION,
 };
 
-/// How long a client waits for the daemon to answer.
+/// How long a client waits for the daemon to answer a command (a save writes a checkpoint
+/// first, which a loaded disk can make slow).
 const ANSWER_TIMEOUT: Duration = Duration::from_secs(30);
+/// How long a client waits for the connection and the hello: a live daemon answers at once.
+const HELLO_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long `status --follow` waits for the next update (the daemon sends one at least
+/// every [`crate::daemon::server::KEEPALIVE`]).
+const FOLLOW_SILENCE: Duration = Duration::from_secs(20);
+/// How long `stop` waits, after the daemon's answer, for it to release the run.
+const EXIT_PATIENCE: Duration = Duration::from_secs(60);
+
+/// The error of a daemon that holds its run but does not answer (stopped with SIGSTOP,
+/// swapped out, stuck on a dead disk).
+fn no_answer(folder: &RunFolder, waited: Duration) -> anyhow::Error {
+    let pid = folder
+        .read_record()
+        .ok()
+        .and_then(|r| r.pid)
+        .map_or_else(String::new, |pid| format!(" (pid {pid})"));
+    anyhow::anyhow!(
+        "the daemon of {:?}{pid} does not answer (nothing within {}s): it may be stopped \
+         (kill -CONT), stuck on its disk or overloaded; see {}",
+        folder.name,
+        waited.as_secs(),
+        folder.log_path().display()
+    )
+}
 
 /// A connection to a run's daemon, past the hello exchange.
 pub struct Client {
@@ -28,8 +53,16 @@ pub struct Client {
 }
 
 impl Client {
-    /// Connects to the daemon of a run folder.
+    /// Connects to the daemon of a run folder, giving up after [`HELLO_TIMEOUT`] with a
+    /// clear error when it does not answer.
     pub async fn connect(folder: &RunFolder) -> Result<Self> {
+        match tokio::time::timeout(HELLO_TIMEOUT, Self::connect_now(folder)).await {
+            Ok(connected) => connected,
+            Err(_) => Err(no_answer(folder, HELLO_TIMEOUT)),
+        }
+    }
+
+    async fn connect_now(folder: &RunFolder) -> Result<Self> {
         let path = folder.socket_path();
         let stream = UnixStream::connect(&path).await.with_context(|| {
             format!(
@@ -130,9 +163,16 @@ pub struct RunView {
     pub wall_s: f64,
     pub steps_per_s: f64,
     pub last_checkpoint_age_s: Option<f64>,
+    /// Why the last checkpoint attempt failed, if it did.
+    pub last_checkpoint_error: Option<String>,
     pub stop_reason: Option<String>,
     /// How to continue a crashed or stopped run.
     pub resume_command: Option<String>,
+    /// Why the run cannot be resumed as it is (state blocked).
+    pub blocked: Option<String>,
+    /// Set when the figures are not live: the daemon holds the run but did not answer, so
+    /// they come from its record, as of its last save.
+    pub stale: Option<String>,
 }
 
 impl RunView {
@@ -155,24 +195,32 @@ impl RunView {
             wall_s: status.map_or(0.0, |s| s.wall_s),
             steps_per_s: status.map_or(0.0, |s| s.steps_per_s),
             last_checkpoint_age_s: status.and_then(|s| s.last_checkpoint_age_s),
+            last_checkpoint_error: status.and_then(|s| s.last_checkpoint_error.clone()),
             stop_reason: t
                 .and_then(|t| t.stop_reason)
                 .map(|r| r.as_str().to_string()),
             resume_command: resumable.then(|| folder.resume_command()),
+            blocked: None,
+            stale: None,
         }
     }
 }
 
-/// The view of one run: from its daemon when it lives, else from its record.
+/// The view of one run: from its daemon when it lives, else from its record. A live daemon
+/// that does not answer gets the record's figures marked stale.
 pub async fn view(folder: &RunFolder) -> Result<RunView> {
+    const STATUS_TIMEOUT: Duration = Duration::from_secs(5);
     let record = folder.read_record()?;
+    let mut stale = None;
     if folder.is_live() {
-        let asked = tokio::time::timeout(Duration::from_secs(5), async {
+        let asked = tokio::time::timeout(STATUS_TIMEOUT, async {
             Client::connect(folder).await?.status().await
         })
         .await;
-        if let Ok(Ok(status)) = asked {
-            return Ok(RunView::new(folder, status.state, Some(&status)));
+        match asked {
+            Ok(Ok(status)) => return Ok(RunView::new(folder, status.state, Some(&status))),
+            Ok(Err(e)) => stale = Some(format!("{e:#}")),
+            Err(_) => stale = Some(format!("{:#}", no_answer(folder, STATUS_TIMEOUT))),
         }
     }
     let state = folder.shown_state(&record);
@@ -186,6 +234,21 @@ pub async fn view(folder: &RunFolder) -> Result<RunView> {
     let mut view = RunView::new(folder, state, status.as_ref());
     view.mixture = record.mixture;
     view.seed = record.seed;
+    if state == RunState::Blocked {
+        view.resume_command = None;
+    }
+    view.blocked = record.blocked.filter(|_| state == RunState::Blocked);
+    view.stale = stale.map(|why| {
+        let saved = age_s(
+            std::fs::symlink_metadata(folder.dir.join(runfolder::RECORD_FILE))
+                .and_then(|m| m.modified())
+                .ok(),
+        );
+        format!(
+            "not live: {why}; the figures are those the daemon last saved, {}",
+            age_text(saved)
+        )
+    });
     Ok(view)
 }
 
@@ -277,8 +340,23 @@ pub fn ls(args: LsArgs) -> Result<()> {
             v.load_n,
             v.peak_load_n,
             v.its_kpa.map_or_else(|| "-".into(), |x| format!("{x:.1}")),
-            age_text(v.last_checkpoint_age_s)
+            if v.last_checkpoint_error.is_some() {
+                "FAILED".to_string()
+            } else {
+                age_text(v.last_checkpoint_age_s)
+            }
         );
+    }
+    for v in &views {
+        if let Some(error) = &v.last_checkpoint_error {
+            say!("{}: the last checkpoint failed: {error}", v.name);
+        }
+        if let Some(stale) = &v.stale {
+            say!("{}: {stale}", v.name);
+        }
+        if let Some(blocked) = &v.blocked {
+            say!("{}: blocked: {blocked}", v.name);
+        }
     }
     for v in views
         .iter()
@@ -320,8 +398,17 @@ fn print_view(v: &RunView) {
         say!("  stop reason   {reason}");
     }
     say!("  checkpoint    {}", age_text(v.last_checkpoint_age_s));
+    if let Some(error) = &v.last_checkpoint_error {
+        say!("  CHECKPOINT FAILED  {error}");
+    }
+    if let Some(blocked) = &v.blocked {
+        say!("  blocked       {blocked}");
+    }
     if let Some(command) = &v.resume_command {
         say!("  resume with   {command}");
+    }
+    if let Some(stale) = &v.stale {
+        say!("  STALE         {stale}");
     }
 }
 
@@ -352,7 +439,13 @@ async fn follow(folder: &RunFolder, json: bool) -> Result<()> {
         })
         .await?;
     let mut stdout = std::io::stdout();
-    while let Some(message) = client.receive().await? {
+    loop {
+        let Ok(message) = tokio::time::timeout(FOLLOW_SILENCE, client.receive()).await else {
+            return Err(no_answer(folder, FOLLOW_SILENCE));
+        };
+        let Some(message) = message? else {
+            break;
+        };
         let ServerMessage::Telemetry { status, .. } = message else {
             continue;
         };
@@ -399,26 +492,59 @@ pub fn command(args: NameArgs, message: ClientMessage) -> Result<()> {
             state.as_str()
         );
     }
+    let stopping = message == ClientMessage::Stop;
     let answer = runtime()?.block_on(async {
         let mut client = Client::connect(&folder).await?;
         client.request(&message).await
     })?;
-    match answer {
+    let result = match answer {
         ServerMessage::Done { message } => {
             say!("{}: {message}", args.name);
             Ok(())
         }
-        ServerMessage::Error { message } => bail!("{}: {message}", args.name),
+        ServerMessage::Error { message } => Err(anyhow::anyhow!("{}: {message}", args.name)),
         other => bail!("unexpected answer {other:?}"),
+    };
+    if stopping {
+        wait_for_exit(&folder)?;
     }
+    result
 }
 
-/// Waits until the daemon of `folder` answers, or fails when `exited` reports that the
-/// process ended first (with the end of its log).
+/// Waits until the daemon of a stopped run has released the run, so that a `resume` right
+/// after `stop` finds it free.
+fn wait_for_exit(folder: &RunFolder) -> Result<()> {
+    let start = std::time::Instant::now();
+    while folder.is_live() {
+        if start.elapsed() > EXIT_PATIENCE {
+            bail!(
+                "{}: the daemon answered the stop but still holds the run after {}s; see {}",
+                folder.name,
+                EXIT_PATIENCE.as_secs(),
+                folder.log_path().display()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    Ok(())
+}
+
+/// How [`wait_until_ready`] ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ready {
+    /// The daemon answers on its socket.
+    Answering,
+    /// The daemon ended successfully first (its run was short).
+    Ended,
+}
+
+/// Waits until the daemon of `folder` answers, or until `exited` reports that the process
+/// ended first: successfully (`Some(Ok)`), or not (`Some(Err(how))`, an error with the end
+/// of its log).
 pub fn wait_until_ready(
     folder: &RunFolder,
-    mut exited: impl FnMut() -> Option<String>,
-) -> Result<()> {
+    mut exited: impl FnMut() -> Option<Result<(), String>>,
+) -> Result<Ready> {
     const PATIENCE: Duration = Duration::from_secs(120);
     let runtime = runtime()?;
     let start = std::time::Instant::now();
@@ -430,13 +556,15 @@ pub fn wait_until_ready(
                 folder.log_path().display()
             );
         }
-        if let Some(how) = exited() {
-            bail!(
+        match exited() {
+            Some(Ok(())) => return Ok(Ready::Ended),
+            Some(Err(how)) => bail!(
                 "the daemon of {:?} {how}; the end of {}:\n{}",
                 folder.name,
                 folder.log_path().display(),
                 log_tail(&folder.log_path())
-            );
+            ),
+            None => {}
         }
         let ready = runtime.block_on(async {
             tokio::time::timeout(Duration::from_secs(2), Client::connect(folder))
@@ -444,14 +572,15 @@ pub fn wait_until_ready(
                 .is_ok_and(|c| c.is_ok())
         });
         if ready {
-            return Ok(());
+            return Ok(Ready::Answering);
         }
         std::thread::sleep(Duration::from_millis(50));
     }
 }
 
 fn log_tail(path: &Path) -> String {
-    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let bytes = checkpoint::read_no_follow(path).unwrap_or_default();
+    let text = String::from_utf8_lossy(&bytes);
     let lines: Vec<&str> = text.lines().collect();
     lines[lines.len().saturating_sub(10)..].join("\n")
 }

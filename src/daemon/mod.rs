@@ -29,7 +29,7 @@ pub use client::{command, ls, status, LsArgs, NameArgs, StatusArgs};
 use crate::config::Config;
 use crate::output;
 use crate::protocol::RunState;
-use runfolder::{root, RunFolder, RunRecord};
+use runfolder::{root, RunFolder, RunLock, RunRecord};
 
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
@@ -75,6 +75,13 @@ pub struct ResumeArgs {
     /// Stay attached to the terminal.
     #[arg(long, conflicts_with = "all")]
     pub foreground: bool,
+    /// Start again from step 0 a run that has made progress but has no checkpoint that
+    /// verifies (without it, such a run is refused).
+    #[arg(long, conflicts_with = "all")]
+    pub from_scratch: bool,
+    /// The run's lock, already taken by the process that started this daemon.
+    #[arg(long, hide = true, requires = "foreground")]
+    pub lock_fd: Option<i32>,
     /// Folder holding the runs (default: $ITSDEM_HOME, else ./checkpoints).
     #[arg(long)]
     pub dir: Option<PathBuf>,
@@ -113,7 +120,7 @@ fn check_threads(threads: Option<usize>) -> Result<()> {
 }
 
 /// `itsdem run`: creates the run's folder, then drives it here (`--foreground`) or in a
-/// detached daemon.
+/// detached daemon. A run that cannot be set up leaves no folder behind.
 pub fn run(args: RunArgs) -> Result<()> {
     check_threads(args.threads)?;
     let (config, given) = Config::load_with_text(&args.config)?;
@@ -123,8 +130,7 @@ pub fn run(args: RunArgs) -> Result<()> {
         .clone()
         .unwrap_or_else(|| output::run_name(&output::config_stem(&args.config), seed));
     let folder = RunFolder::create(&root(args.dir.as_deref()), &name)?;
-    output::write_atomic(&folder.config_path(), given.as_bytes())?;
-    folder.write_record(&RunRecord {
+    let record = RunRecord {
         name: name.clone(),
         mixture: config.mixture.clone(),
         seed,
@@ -135,17 +141,46 @@ pub fn run(args: RunArgs) -> Result<()> {
         state: RunState::Running,
         pid: None,
         status: None,
-    })?;
+        checkpointed_step: None,
+        socket: None,
+        blocked: None,
+    };
+    let set_up = folder.lock().and_then(|lock| {
+        output::write_atomic(&folder.config_path(), given.as_bytes())?;
+        folder.write_record(&record)?;
+        Ok(lock)
+    });
+    let lock = match set_up {
+        Ok(lock) => lock,
+        Err(e) => {
+            if let Err(removal) = std::fs::remove_dir_all(&folder.dir) {
+                note!(
+                    "cannot remove the unfinished run folder {}: {removal}",
+                    folder.dir.display()
+                );
+            }
+            return Err(e.context(format!("cannot set up the run {name:?}")));
+        }
+    };
+    let plan = process::plan(&folder, &record, false)?;
     if args.foreground {
-        return process::run_daemon(folder);
+        return process::run_daemon(folder, lock, plan);
     }
-    let pid = spawn::detach(&folder, &[])?;
-    print_started(&folder, pid);
+    drop(plan);
+    let started = spawn::detach(&folder, &[], lock)?;
+    print_started(&folder, started);
     Ok(())
 }
 
-fn print_started(folder: &RunFolder, pid: u32) {
-    say!("{}: daemon pid {pid}", folder.name);
+fn print_started(folder: &RunFolder, started: spawn::Started) {
+    match started {
+        spawn::Started::Running(pid) => say!("{}: daemon pid {pid}", folder.name),
+        spawn::Started::AlreadyEnded(state) => say!(
+            "{}: the daemon already ended (the run is {})",
+            folder.name,
+            state.as_str()
+        ),
+    }
     say!("  folder  {}", folder.dir.display());
     let root = folder.dir.parent().unwrap_or(Path::new("."));
     say!(
@@ -163,15 +198,27 @@ pub fn resume(args: ResumeArgs) -> Result<()> {
         return resume_all(&root, &args);
     };
     let folder = RunFolder::open(&root, name)?;
+    let lock = match args.lock_fd {
+        Some(fd) => RunLock::adopt(&folder, fd)?,
+        None => folder.lock()?,
+    };
     let mut record = folder.read_record()?;
-    if folder.is_live() {
-        bail!("run {name:?} is already running");
-    }
     if record.state == RunState::Finished {
         bail!(
             "run {name:?} has finished; its results are in {}",
             folder.dir.display()
         );
+    }
+    folder.refuse_links()?;
+    let plan = match process::plan(&folder, &record, args.from_scratch) {
+        Ok(plan) => plan,
+        Err(e) => {
+            process::block(&folder, &format!("{e:#}"));
+            return Err(e);
+        }
+    };
+    if let Some(notice) = &plan.notice {
+        note!("{name}: {notice}");
     }
     if let Some(threads) = args.threads {
         record.threads = Some(threads);
@@ -181,10 +228,16 @@ pub fn resume(args: ResumeArgs) -> Result<()> {
     }
     folder.write_record(&record)?;
     if args.foreground {
-        return process::run_daemon(folder);
+        return process::run_daemon(folder, lock, plan);
     }
-    let pid = spawn::detach(&folder, &[])?;
-    print_started(&folder, pid);
+    drop(plan);
+    let extra: Vec<OsString> = if args.from_scratch {
+        vec!["--from-scratch".into()]
+    } else {
+        Vec::new()
+    };
+    let started = spawn::detach(&folder, &extra, lock)?;
+    print_started(&folder, started);
     Ok(())
 }
 
@@ -201,21 +254,9 @@ fn resume_all(root: &Path, args: &ResumeArgs) -> Result<()> {
     }
     let mut failed = 0;
     for folder in RunFolder::list(root)? {
-        let record = match folder.read_record() {
-            Ok(record) => record,
-            Err(e) => {
-                note!("{}: skipped: {e:#}", folder.name);
-                failed += 1;
-                continue;
-            }
-        };
-        let state = folder.shown_state(&record);
-        if state != RunState::CrashedResumable {
-            say!("{}: skipped ({})", folder.name, state.as_str());
-            continue;
-        }
-        match spawn::detach(&folder, &overrides) {
-            Ok(pid) => print_started(&folder, pid),
+        match resume_one(&folder, &overrides) {
+            Ok(Some(started)) => print_started(&folder, started),
+            Ok(None) => {}
             Err(e) => {
                 note!("{}: cannot resume: {e:#}", folder.name);
                 failed += 1;
@@ -226,6 +267,32 @@ fn resume_all(root: &Path, args: &ResumeArgs) -> Result<()> {
         bail!("{failed} run(s) could not be resumed");
     }
     Ok(())
+}
+
+/// Resumes one run of `resume --all` if it is crashed-resumable or blocked by a cause that
+/// may be gone (a blocked run that its user stopped stays stopped); None when skipped.
+fn resume_one(folder: &RunFolder, overrides: &[OsString]) -> Result<Option<spawn::Started>> {
+    let record = folder.read_record()?;
+    let state = folder.shown_state(&record);
+    let wanted = match state {
+        RunState::CrashedResumable => true,
+        RunState::Blocked => record.state != RunState::Stopped,
+        _ => false,
+    };
+    if !wanted {
+        say!("{}: skipped ({})", folder.name, state.as_str());
+        return Ok(None);
+    }
+    let lock = folder.lock()?;
+    folder.refuse_links()?;
+    let plan = process::plan(folder, &record, false).inspect_err(|e| {
+        process::block(folder, &format!("{e:#}"));
+    })?;
+    if let Some(notice) = &plan.notice {
+        note!("{}: {notice}", folder.name);
+    }
+    drop(plan);
+    spawn::detach(folder, overrides, lock).map(Some)
 }
 
 #[cfg(test)]

@@ -1,9 +1,11 @@
 //! The folder of one run under the root (`checkpoints/NAME/`): where its files live, the lock
 //! that marks a live daemon, and the record of its state that outlives the daemon.
 
-use std::fs::{File, OpenOptions, TryLockError};
+use std::fs::{File, OpenOptions};
+use std::os::fd::{AsRawFd, FromRawFd, RawFd};
+use std::os::unix::fs::{MetadataExt, OpenOptionsExt};
 use std::path::{Path, PathBuf};
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::{SystemTime, UNIX_EPOCH};
 
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
@@ -67,13 +69,107 @@ pub struct RunRecord {
     pub pid: Option<u32>,
     /// The last status the daemon published.
     pub status: Option<RunStatus>,
+    /// Step of the newest checkpoint written for the run: once set, the run has work that a
+    /// restart from step 0 would lose.
+    #[serde(default)]
+    pub checkpointed_step: Option<u64>,
+    /// Where the live daemon listens (clients may have another temporary folder than it).
+    #[serde(default)]
+    pub socket: Option<PathBuf>,
+    /// Why the last attempt to start a daemon refused to (an unreadable or incompatible
+    /// checkpoint, lost checkpoints): resuming fails again until the cause is removed.
+    #[serde(default)]
+    pub blocked: Option<String>,
 }
 
-/// The lock a live daemon holds on its run folder; released when dropped or when the process
-/// ends in any way.
+/// The lock a live daemon holds on its run folder: an open file description lock (`fcntl`
+/// `F_OFD_SETLK`) on `daemon.lock`, released when every descriptor of it is closed, that is
+/// when the process ends in any way. Such a lock can be tested without being taken, so a
+/// client asking whether a daemon lives never gets in the way of one starting, and it can be
+/// handed to a child process: `resume` takes it before starting the daemon, so two resumes
+/// can never both start one.
 #[derive(Debug)]
 pub struct RunLock {
-    _file: File,
+    file: File,
+}
+
+impl RunLock {
+    /// The descriptor to hand to a child process (see [`RunLock::adopt`]).
+    pub fn raw_fd(&self) -> RawFd {
+        self.file.as_raw_fd()
+    }
+
+    /// Takes over the lock of `folder` handed down as descriptor `fd` by the process that
+    /// started this one. Fails unless `fd` is that folder's lock file and holds the lock.
+    pub fn adopt(folder: &RunFolder, fd: RawFd) -> Result<Self> {
+        let path = folder.lock_path();
+        let expected = std::fs::symlink_metadata(&path)
+            .with_context(|| format!("cannot inspect {}", path.display()))?;
+        // SAFETY: fstat only reads the descriptor's metadata into the buffer; an fd that is
+        // not open gives EBADF.
+        let mut stat: libc::stat = unsafe { std::mem::zeroed() };
+        if unsafe { libc::fstat(fd, &mut stat) } != 0 {
+            return Err(std::io::Error::last_os_error())
+                .with_context(|| format!("lock descriptor {fd} is not open"));
+        }
+        if stat.st_dev != expected.dev() || stat.st_ino != expected.ino() {
+            bail!("descriptor {fd} is not the lock {}", path.display());
+        }
+        // SAFETY: the descriptor is open, refers to the lock file and was handed to this
+        // process to own; nothing else in the process uses it.
+        let file = unsafe { File::from_raw_fd(fd) };
+        // Locking again through the same open file description keeps the lock; it fails
+        // only if the lock was not handed down held.
+        if !set_lock(&file)? {
+            bail!(
+                "run {:?} is already driven by another daemon (lock {} is held)",
+                folder.name,
+                path.display()
+            );
+        }
+        Ok(RunLock { file })
+    }
+}
+
+/// The `struct flock` for a write lock of the whole file (or a test of one).
+fn whole_file(kind: libc::c_int) -> libc::flock {
+    // SAFETY: flock is plain data; all zero is a valid value (start 0, length 0: the whole
+    // file; pid 0 as OFD locks require).
+    let mut lock: libc::flock = unsafe { std::mem::zeroed() };
+    lock.l_type = kind as libc::c_short;
+    lock.l_whence = libc::SEEK_SET as libc::c_short;
+    lock
+}
+
+/// Takes the write lock on `file` if no other open file description holds it; false if one
+/// does.
+fn set_lock(file: &File) -> Result<bool> {
+    let lock = whole_file(libc::F_WRLCK);
+    // SAFETY: F_OFD_SETLK reads the flock struct, which lives for the call.
+    let done = unsafe { libc::fcntl(file.as_raw_fd(), libc::F_OFD_SETLK, &lock) };
+    if done == 0 {
+        return Ok(true);
+    }
+    let e = std::io::Error::last_os_error();
+    match e.raw_os_error() {
+        Some(libc::EAGAIN | libc::EACCES) => Ok(false),
+        _ => Err(e).context("cannot lock the run"),
+    }
+}
+
+/// Opens a run file without following a symbolic link in its place.
+fn open_no_follow(options: &mut OpenOptions, path: &Path) -> Result<File> {
+    options
+        .custom_flags(libc::O_NOFOLLOW)
+        .open(path)
+        .map_err(crate::daemon::checkpoint::explain_symlink)
+        .with_context(|| format!("cannot open {}", path.display()))
+}
+
+/// Opens the run's log for appending, refusing a symbolic link in its place (which would
+/// make the daemon write wherever the link points).
+pub fn open_log(path: &Path) -> Result<File> {
+    open_no_follow(OpenOptions::new().create(true).append(true), path)
 }
 
 /// One run's folder.
@@ -92,10 +188,19 @@ impl RunFolder {
         let dir = root.join(name);
         match std::fs::create_dir(&dir) {
             Ok(()) => {}
-            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => bail!(
-                "a run named {name:?} already exists in {}; pick another name with --name",
-                root.display()
-            ),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                if !dir.join(RECORD_FILE).is_file() {
+                    bail!(
+                        "{} exists but holds no run ({RECORD_FILE} is missing): remove it or pick \
+                         another name with --name",
+                        dir.display()
+                    );
+                }
+                bail!(
+                    "a run named {name:?} already exists in {}; pick another name with --name",
+                    root.display()
+                )
+            }
             Err(e) => {
                 return Err(e).with_context(|| format!("cannot create {}", dir.display()));
             }
@@ -154,9 +259,20 @@ impl RunFolder {
         self.dir.join(LOCK_FILE)
     }
 
-    /// The control socket: in the run folder, or, when that path is too long for a socket,
-    /// in a private folder of this user under the temporary folder, named by the run folder.
+    /// Where clients find the control socket: where the daemon recorded it listens, else
+    /// where [`RunFolder::own_socket_path`] would put it.
     pub fn socket_path(&self) -> PathBuf {
+        self.read_record()
+            .ok()
+            .and_then(|r| r.socket)
+            .unwrap_or_else(|| self.own_socket_path())
+    }
+
+    /// The control socket a daemon starting here binds: in the run folder, or, when that path
+    /// is too long for a socket, in a private folder of this user under this process's
+    /// temporary folder, named by the run folder. The daemon records it in `state.json`,
+    /// since a client's temporary folder may differ.
+    pub fn own_socket_path(&self) -> PathBuf {
         let in_folder = self.dir.join(SOCKET_FILE);
         if in_folder.as_os_str().len() <= MAX_SOCKET_PATH {
             return in_folder;
@@ -165,51 +281,72 @@ impl RunFolder {
         private_socket_dir().join(format!("{}.sock", &digest[..16]))
     }
 
-    /// Takes the daemon lock. Another holder gets a few retries (a client probing the lock
-    /// holds it for an instant) before the run counts as driven by another daemon.
+    /// Takes the daemon lock at once, or fails saying that a live daemon drives the run.
     pub fn lock(&self) -> Result<RunLock> {
         let path = self.lock_path();
-        let file = OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .open(&path)
-            .with_context(|| format!("cannot open {}", path.display()))?;
-        for _ in 0..40 {
-            match file.try_lock() {
-                Ok(()) => return Ok(RunLock { _file: file }),
-                Err(TryLockError::WouldBlock) => std::thread::sleep(Duration::from_millis(25)),
-                Err(TryLockError::Error(e)) => {
-                    return Err(e).with_context(|| format!("cannot lock {}", path.display()))
-                }
-            }
+        let file = open_no_follow(
+            OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(false),
+            &path,
+        )?;
+        if set_lock(&file).with_context(|| format!("cannot lock {}", path.display()))? {
+            return Ok(RunLock { file });
         }
-        bail!(
-            "run {:?} is already driven by a live daemon (lock {} is held)",
-            self.name,
-            path.display()
-        )
+        let pid = self
+            .read_record()
+            .ok()
+            .and_then(|r| r.pid)
+            .map_or_else(String::new, |pid| format!(", daemon pid {pid}"));
+        bail!("run {:?} is already running{pid}", self.name)
     }
 
-    /// Whether a daemon holds the lock now.
+    /// Whether a daemon holds the lock now. Only tests the lock: never takes it.
     pub fn is_live(&self) -> bool {
-        let Ok(file) = File::open(self.lock_path()) else {
+        let path = self.lock_path();
+        let Ok(file) = open_no_follow(OpenOptions::new().read(true), &path) else {
             return false;
         };
-        match file.try_lock() {
-            Ok(()) => false,
-            Err(TryLockError::WouldBlock) => true,
-            Err(TryLockError::Error(_)) => false,
-        }
+        let mut probe = whole_file(libc::F_WRLCK);
+        // SAFETY: F_OFD_GETLK reads and fills the flock struct, which lives for the call.
+        let done = unsafe { libc::fcntl(file.as_raw_fd(), libc::F_OFD_GETLK, &mut probe) };
+        done == 0 && probe.l_type != libc::F_UNLCK as libc::c_short
     }
 
     pub fn read_record(&self) -> Result<RunRecord> {
         let path = self.dir.join(RECORD_FILE);
-        let text = std::fs::read_to_string(&path)
+        let bytes = crate::daemon::checkpoint::read_no_follow(&path)
             .with_context(|| format!("cannot read {}", path.display()))?;
-        serde_json::from_str(&text)
+        serde_json::from_slice(&bytes)
             .with_context(|| format!("{}: not a valid run record", path.display()))
+    }
+
+    /// Refuses a symbolic link in place of any file or folder the daemon writes or reads in
+    /// the run folder: following one would let whoever made it redirect the run's writes.
+    pub fn refuse_links(&self) -> Result<()> {
+        let names = [
+            LOCK_FILE,
+            RECORD_FILE,
+            LOG_FILE,
+            SOCKET_FILE,
+            output::CONFIG_FILE,
+            output::HISTORY_FILE,
+            output::SUMMARY_FILE,
+            output::FRAMES_DIR,
+        ];
+        for name in names {
+            let path = self.dir.join(name);
+            if std::fs::symlink_metadata(&path).is_ok_and(|m| m.file_type().is_symlink()) {
+                bail!(
+                    "{} is a symbolic link; itsdem does not follow links in a run folder: put \
+                     the file itself there (or remove the link)",
+                    path.display()
+                );
+            }
+        }
+        Ok(())
     }
 
     pub fn write_record(&self, record: &RunRecord) -> Result<()> {
@@ -219,9 +356,14 @@ impl RunFolder {
     }
 
     /// The state to show: a run meant to be running or paused whose daemon is gone is
-    /// crashed-resumable.
+    /// crashed-resumable, or blocked when its last start was refused.
     pub fn shown_state(&self, record: &RunRecord) -> RunState {
         match record.state {
+            RunState::Running | RunState::Paused | RunState::Stopped
+                if record.blocked.is_some() && !self.is_live() =>
+            {
+                RunState::Blocked
+            }
             RunState::Running | RunState::Paused if !self.is_live() => RunState::CrashedResumable,
             state => state,
         }
@@ -260,7 +402,7 @@ fn private_socket_dir() -> PathBuf {
 /// Makes sure the folder of a socket exists; the private fallback folder is created with
 /// mode 0700 and must belong to this user.
 pub fn prepare_socket_dir(socket: &Path) -> Result<()> {
-    use std::os::unix::fs::{DirBuilderExt, MetadataExt};
+    use std::os::unix::fs::DirBuilderExt;
     let Some(dir) = socket.parent() else {
         return Ok(());
     };
@@ -302,12 +444,16 @@ mod tests {
     fn a_name_in_use_is_refused_and_the_lock_is_exclusive() {
         let root = tempfile::tempdir().unwrap();
         let run = RunFolder::create(root.path(), "one").unwrap();
+        let ghost = RunFolder::create(root.path(), "one").unwrap_err();
+        assert!(ghost.to_string().contains("holds no run"), "{ghost}");
+        std::fs::write(run.dir.join(RECORD_FILE), "{}").unwrap();
         let again = RunFolder::create(root.path(), "one").unwrap_err();
         assert!(again.to_string().contains("already exists"), "{again}");
         assert!(!run.is_live());
         let lock = run.lock().unwrap();
         assert!(run.is_live());
-        assert!(run.lock().is_err());
+        let err = run.lock().unwrap_err();
+        assert!(err.to_string().contains("already running"), "{err}");
         drop(lock);
         assert!(!run.is_live());
     }
@@ -317,9 +463,9 @@ mod tests {
         let root = tempfile::tempdir().unwrap();
         let deep = root.path().join("d".repeat(100));
         let run = RunFolder::create(&deep, "run").unwrap();
-        let socket = run.socket_path();
+        let socket = run.own_socket_path();
         assert!(socket.as_os_str().len() <= MAX_SOCKET_PATH);
-        assert_eq!(socket, run.socket_path());
+        assert_eq!(socket, run.own_socket_path());
         prepare_socket_dir(&socket).unwrap();
     }
 }

@@ -7,7 +7,7 @@ use std::sync::mpsc::{Receiver, TryRecvError};
 use std::sync::{Arc, RwLock};
 use std::time::{Duration, Instant, SystemTime};
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use tokio::sync::{oneshot, watch};
 
 use crate::config::Config;
@@ -30,8 +30,8 @@ pub enum Command {
     Save(Reply),
     Stop(Reply),
     CrackMap(oneshot::Sender<CrackMap>),
-    /// Write a checkpoint and go on (SIGHUP).
-    Checkpoint,
+    /// Write a checkpoint and go on (SIGHUP, SIGUSR1, SIGUSR2: the signal's name).
+    Checkpoint(&'static str),
     /// Write a checkpoint and end the daemon, leaving the run resumable (SIGTERM, SIGINT).
     Shutdown(&'static str),
 }
@@ -41,6 +41,14 @@ pub enum Command {
 pub struct Live {
     pub status: RunStatus,
     pub last_checkpoint: Option<SystemTime>,
+}
+
+/// What a failed checkpoint attempt left: the error, and whether the checkpoint file itself
+/// was written (the history or the record may have failed after it).
+#[derive(Debug)]
+struct CheckpointFailure {
+    message: String,
+    written: bool,
 }
 
 impl Live {
@@ -85,6 +93,8 @@ pub struct Runner {
     chunk: u64,
     steps_per_s: f64,
     last_checkpoint: Option<SystemTime>,
+    /// Why the last checkpoint attempt failed (None once one succeeds).
+    last_checkpoint_error: Option<String>,
     next_checkpoint: Instant,
     /// The reply to a stop command, sent once the run is checkpointed.
     stop_reply: Option<Reply>,
@@ -140,6 +150,7 @@ impl Runner {
             chunk: 50,
             steps_per_s: 0.0,
             last_checkpoint: setup.last_checkpoint,
+            last_checkpoint_error: None,
             next_checkpoint: Instant::now() + setup.checkpoint_every,
             stop_reply: None,
         };
@@ -177,8 +188,15 @@ impl Runner {
             }
             self.step_chunk();
             if Instant::now() >= self.next_checkpoint {
+                // A failure waits a whole period like a success: a full disk or a folder in
+                // the way is not fixed by retrying every chunk, and each retry costs space.
+                self.next_checkpoint = Instant::now() + self.checkpoint_every;
                 if let Err(e) = self.checkpoint() {
-                    tracing::error!("periodic checkpoint failed (retrying next period): {e:#}");
+                    tracing::error!(
+                        "periodic checkpoint failed (next attempt in {}s): {}",
+                        self.checkpoint_every.as_secs(),
+                        e.message
+                    );
                 }
             }
         }
@@ -234,7 +252,7 @@ impl Runner {
                 reply(to, answer);
             }
             Command::Save(to) => {
-                let answer = self.checkpoint().map_err(|e| format!("{e:#}"));
+                let answer = self.checkpoint().map_err(|e| e.message);
                 reply(to, answer);
             }
             Command::Stop(to) => {
@@ -245,10 +263,10 @@ impl Runner {
             Command::CrackMap(to) => {
                 let _ = to.send(CrackMap::of(&self.sim));
             }
-            Command::Checkpoint => {
-                tracing::info!("SIGHUP: writing a checkpoint");
+            Command::Checkpoint(signal) => {
+                tracing::info!("{signal}: writing a checkpoint");
                 if let Err(e) = self.checkpoint() {
-                    tracing::error!("checkpoint failed: {e:#}");
+                    tracing::error!("checkpoint failed: {}", e.message);
                 }
             }
             Command::Shutdown(signal) => {
@@ -312,13 +330,16 @@ impl Runner {
     }
 
     fn status(&self) -> RunStatus {
-        status_of(
-            &self.sim,
-            &self.record,
-            self.wall_s,
-            self.steps_per_s,
-            self.last_checkpoint,
-        )
+        RunStatus {
+            last_checkpoint_error: self.last_checkpoint_error.clone(),
+            ..status_of(
+                &self.sim,
+                &self.record,
+                self.wall_s,
+                self.steps_per_s,
+                self.last_checkpoint,
+            )
+        }
     }
 
     fn save_record(&self) -> Result<()> {
@@ -327,24 +348,59 @@ impl Runner {
         self.folder.write_record(&record)
     }
 
-    /// Writes a checkpoint, the history so far and the record.
-    fn checkpoint(&mut self) -> Result<String> {
+    /// Writes a checkpoint, the history so far and the record; on failure, says which of
+    /// them failed, keeps the reason for the status and publishes it.
+    fn checkpoint(&mut self) -> Result<String, CheckpointFailure> {
+        let result = self.try_checkpoint();
+        self.last_checkpoint_error = result.as_ref().err().map(|e| e.message.clone());
+        self.publish();
+        if result.is_err() {
+            if let Err(e) = self.save_record() {
+                tracing::error!("cannot write the run record: {e:#}");
+            }
+        }
+        result
+    }
+
+    fn try_checkpoint(&mut self) -> Result<String, CheckpointFailure> {
         let start = Instant::now();
-        let bytes = checkpoint::encode(&self.sim, &self.record.config_hash, self.wall_s)?;
-        let path = checkpoint::write(&self.folder.dir, &bytes)?;
-        output::write_history(&self.folder.dir, self.sim.history())?;
+        let step = self.sim.steps();
+        let failed = |written: bool| {
+            move |e: anyhow::Error| CheckpointFailure {
+                message: if written {
+                    format!("the checkpoint at step {step} was written, but {e:#}")
+                } else {
+                    format!("the checkpoint at step {step} was not written: {e:#}")
+                },
+                written,
+            }
+        };
+        let bytes = checkpoint::encode(&self.sim, &self.record.config_hash, self.wall_s)
+            .map_err(failed(false))?;
+        let written = checkpoint::write(&self.folder.dir, &bytes).map_err(failed(false))?;
         self.last_checkpoint = Some(SystemTime::now());
         self.next_checkpoint = Instant::now() + self.checkpoint_every;
+        self.record.checkpointed_step = Some(step);
+        output::write_history(&self.folder.dir, self.sim.history())
+            .context("history.csv was not updated")
+            .map_err(failed(true))?;
         self.publish();
-        self.save_record()?;
+        self.save_record()
+            .context("the run record was not updated")
+            .map_err(failed(true))?;
         let message = format!(
-            "checkpoint {} at step {} ({:.1} MB in {:.0} ms)",
-            file_name(&path),
-            self.sim.steps(),
+            "checkpoint {} at step {step} ({:.1} MB in {:.0} ms)",
+            file_name(&written.path),
             bytes.len() as f64 / 1e6,
             start.elapsed().as_secs_f64() * 1e3
         );
         tracing::info!("{message}");
+        if !written.rotation_problems.is_empty() {
+            return Err(failed(true)(anyhow::anyhow!(
+                "rotation left older files: {}",
+                written.rotation_problems.join("; ")
+            )));
+        }
         Ok(message)
     }
 
@@ -375,10 +431,11 @@ impl Runner {
         if let Some(to) = self.stop_reply.take() {
             let _ = to.send(match &saved {
                 Ok(message) => Ok(format!("stopped; {message}")),
-                Err(e) => Err(format!("stopped, but the final checkpoint failed: {e:#}")),
+                Err(e) if e.written => Err(format!("stopped; {}", e.message)),
+                Err(e) => Err(format!("stopped, but {}", e.message)),
             });
         }
-        saved.map(|_| ())
+        saved.map(|_| ()).map_err(|e| anyhow::anyhow!(e.message))
     }
 }
 
@@ -403,6 +460,7 @@ fn status_of(
         wall_s,
         steps_per_s,
         last_checkpoint_age_s: age_s(last_checkpoint),
+        last_checkpoint_error: None,
         config_hash: record.config_hash.clone(),
     }
 }

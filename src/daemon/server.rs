@@ -26,6 +26,9 @@ const SEND_TIMEOUT: Duration = Duration::from_secs(10);
 const HELLO_TIMEOUT: Duration = Duration::from_secs(10);
 /// Shortest interval between two streamed updates.
 const MIN_INTERVAL: Duration = Duration::from_millis(20);
+/// Longest silence of a stream: an unchanged status (a paused run) is sent again after this,
+/// so that a client can tell a quiet daemon from one that does not answer.
+pub const KEEPALIVE: Duration = Duration::from_secs(5);
 
 /// What every client task reads and where it sends commands.
 pub struct Shared {
@@ -236,15 +239,18 @@ async fn stream_updates(
     let mut rows_sent = 0;
     let mut updates: u64 = 0;
     let mut first = true;
+    let mut last_sent = tokio::time::Instant::now();
     loop {
         tokio::select! {
             _ = ticks.tick() => {
                 let rows_now = shared.history.read().map_or(rows_sent, |h| h.len());
                 let changed = live.has_changed().unwrap_or(false);
-                if !(first || changed || rows_now > rows_sent) {
+                let quiet_too_long = last_sent.elapsed() >= KEEPALIVE;
+                if !(first || changed || rows_now > rows_sent || quiet_too_long) {
                     continue;
                 }
                 first = false;
+                last_sent = tokio::time::Instant::now();
                 let status = live.borrow_and_update().status_now();
                 let recent = {
                     let history = shared.history.read().unwrap_or_else(|p| p.into_inner());

@@ -93,7 +93,7 @@ pub fn app_from_files(folder: &RunFolder, look: Look) -> Result<(App, RunState)>
     let state = folder.shown_state(&record);
     let mut app = App::new(&folder.name, look);
     let mut notes = Vec::new();
-    let newest = match checkpoint::load_newest(&folder.dir, &record.config_hash) {
+    let newest = match checkpoint::load_newest(&folder.dir, &record.config_hash, record.seed) {
         Ok(loaded) => loaded.checkpoint.map(|(_, c)| c.simulation),
         Err(e) => {
             notes.push(format!("no checkpoint to draw from: {e}"));
@@ -110,6 +110,7 @@ pub fn app_from_files(folder: &RunFolder, look: Look) -> Result<(App, RunState)>
             wall_s: 0.0,
             steps_per_s: 0.0,
             last_checkpoint_age_s: None,
+            last_checkpoint_error: None,
             config_hash: record.config_hash.clone(),
         })
     });

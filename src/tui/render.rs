@@ -97,7 +97,7 @@ impl Theme {
             RunState::Running => Color::Green,
             RunState::Paused => Color::Yellow,
             RunState::Finished => Color::Cyan,
-            RunState::Stopped | RunState::CrashedResumable => Color::Red,
+            RunState::Stopped | RunState::CrashedResumable | RunState::Blocked => Color::Red,
         }))
     }
     fn cell(&self, kind: CellKind) -> Style {
@@ -179,9 +179,12 @@ fn render_figures(frame: &mut Frame, area: Rect, app: &App, theme: &Theme) {
         ("steps/s", format!("{:.0}", status.steps_per_s)),
         (
             "checkpoint",
-            status
-                .last_checkpoint_age_s
-                .map_or("none".to_string(), |age| format!("{} ago", age_text(age))),
+            match &status.last_checkpoint_error {
+                Some(error) => format!("FAILED: {error}"),
+                None => status
+                    .last_checkpoint_age_s
+                    .map_or("none".to_string(), |age| format!("{} ago", age_text(age))),
+            },
         ),
     ];
     let second = [
