@@ -63,6 +63,7 @@ fn itsdem(root: &Path, args: &[&str]) -> Output {
 }
 
 /// Runs itsdem and returns its stdout, failing the test with its stderr when it fails.
+#[track_caller]
 fn ok(root: &Path, args: &[&str]) -> String {
     let out = itsdem(root, args);
     assert!(
@@ -75,6 +76,7 @@ fn ok(root: &Path, args: &[&str]) -> String {
 }
 
 /// Runs itsdem expecting failure; returns its stderr.
+#[track_caller]
 fn fails(root: &Path, args: &[&str]) -> String {
     let out = itsdem(root, args);
     assert!(!out.status.success(), "itsdem {args:?} should fail");
@@ -127,6 +129,12 @@ fn wait_until(what: &str, mut done: impl FnMut() -> bool) {
 
 fn folder(root: &Path, name: &str) -> RunFolder {
     RunFolder::open(root, name).unwrap()
+}
+
+/// What a run's checkpoints must match: its config hash and seed.
+fn identity(root: &Path, name: &str) -> (String, u64) {
+    let record = folder(root, name).read_record().unwrap();
+    (record.config_hash, record.seed)
 }
 
 fn daemon_pid(root: &Path, name: &str) -> i32 {
@@ -253,8 +261,8 @@ fn start_status_pause_continue_save_stop() {
     let after = checkpoints(root, "life");
     assert_eq!(after.len(), before.len() + 1);
     let newest = after.last().unwrap();
-    let hash = folder(root, "life").read_record().unwrap().config_hash;
-    let saved = checkpoint::load(newest, &hash).expect("the new checkpoint verifies");
+    let (hash, seed) = identity(root, "life");
+    let saved = checkpoint::load(newest, &hash, seed).expect("the new checkpoint verifies");
     assert!(saved.header.step > paused_at);
     assert!(
         status(root, "life")["last_checkpoint_age_s"]
@@ -271,7 +279,7 @@ fn start_status_pause_continue_save_stop() {
     assert!(root.join("life/history.csv").is_file());
     assert!(!root.join("life/summary.json").exists());
     let last = checkpoints(root, "life").pop().unwrap();
-    let final_step = checkpoint::load(&last, &hash).unwrap().header.step;
+    let final_step = checkpoint::load(&last, &hash, seed).unwrap().header.step;
     assert_eq!(step(root, "life"), final_step);
     let err = fails(root, &["pause", "life"]);
     assert!(err.contains("no live daemon"), "{err}");
@@ -329,8 +337,11 @@ fn a_truncated_and_a_bit_flipped_checkpoint_fall_back_to_the_previous_one() {
     ok(root, &["save", "damaged"]);
     let first = checkpoints(root, "damaged");
     assert_eq!(first.len(), 1);
-    let hash = folder(root, "damaged").read_record().unwrap().config_hash;
-    let good_step = checkpoint::load(&first[0], &hash).unwrap().header.step;
+    let (hash, seed) = identity(root, "damaged");
+    let good_step = checkpoint::load(&first[0], &hash, seed)
+        .unwrap()
+        .header
+        .step;
     ok(root, &["continue", "damaged"]);
     wait_until("more steps", || step(root, "damaged") > good_step);
     ok(root, &["pause", "damaged"]);
@@ -353,7 +364,12 @@ fn a_truncated_and_a_bit_flipped_checkpoint_fall_back_to_the_previous_one() {
     bytes[at] ^= 0x04;
     std::fs::write(&files[1], bytes).unwrap();
 
-    ok(root, &["resume", "damaged"]);
+    let out = itsdem(root, &["resume", "damaged"]);
+    assert!(out.status.success());
+    let said = String::from_utf8_lossy(&out.stderr);
+    let fell_back = format!("fell back to checkpoint-00000001.bin at step {good_step}");
+    assert!(said.contains(&fell_back), "resume must say so: {said}");
+    assert!(said.contains("steps are stepped again"), "{said}");
     let log = std::fs::read_to_string(root.join("damaged/daemon.log")).unwrap();
     assert!(log.contains("truncated"), "{log}");
     assert!(log.contains("payload checksum mismatch"), "{log}");
@@ -658,11 +674,459 @@ fn sighup_checkpoints_and_sigterm_checkpoints_and_exits_resumable() {
     });
     let files = checkpoints(root, "signalled");
     assert_eq!(files.len(), 2);
-    let hash = folder(root, "signalled").read_record().unwrap().config_hash;
-    let last = checkpoint::load(&files[1], &hash).unwrap();
+    let (hash, seed) = identity(root, "signalled");
+    let last = checkpoint::load(&files[1], &hash, seed).unwrap();
     let s = status(root, "signalled");
     assert_eq!(s["state"], "crashed-resumable");
     assert_eq!(s["step"].as_u64().unwrap(), last.header.step);
     let log = std::fs::read_to_string(root.join("signalled/daemon.log")).unwrap();
     assert!(log.contains("SIGTERM"), "{log}");
+}
+
+/// A run of the slow config with three checkpoints, stopped: what the damage tests start from.
+/// Returns the checkpoints' bytes by path.
+fn stopped_with_checkpoints(root: &Path, name: &str, extra: &[&str]) -> Vec<(PathBuf, Vec<u8>)> {
+    start_slow(root, name, extra);
+    wait_until("the first steps", || step(root, name) > 0);
+    ok(root, &["save", name]);
+    wait_until("more steps", || step(root, name) > 1);
+    ok(root, &["save", name]);
+    ok(root, &["stop", name]);
+    assert!(
+        !folder(root, name).is_live(),
+        "stop returns once the daemon is gone"
+    );
+    let files = checkpoints(root, name);
+    assert_eq!(files.len(), 3);
+    files
+        .into_iter()
+        .map(|p| {
+            let bytes = std::fs::read(&p).unwrap();
+            (p, bytes)
+        })
+        .collect()
+}
+
+/// Every file of a run folder (not frames/) with its bytes, for "nothing was touched".
+fn folder_files(dir: &Path, skip: &[&str]) -> Vec<(String, Vec<u8>)> {
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_file())
+        .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), p))
+        .filter(|(n, _)| !skip.contains(&n.as_str()))
+        .map(|(n, p)| (n, std::fs::read(p).unwrap()))
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn an_unreadable_checkpoint_refuses_the_resume_and_deletes_nothing() {
+    let root = TestRoot::new();
+    let root = root.path();
+    let good = stopped_with_checkpoints(root, "unreadable", &["--checkpoint-every", "1h"]);
+    // Tests run as root, which chmod 000 does not stop from reading: a folder in the place of
+    // the newest checkpoint gives the same kind of failure, a read error (EISDIR) that says
+    // nothing about the bytes.
+    let in_the_way = root.join("unreadable/checkpoint-00000004.bin");
+    std::fs::create_dir(&in_the_way).unwrap();
+    let before = folder_files(&root.join("unreadable"), &["state.json", "daemon.log"]);
+    let err = fails(root, &["resume", "unreadable"]);
+    assert!(
+        err.contains("cannot read") && err.contains("checkpoint-00000004.bin"),
+        "{err}"
+    );
+    assert!(err.contains("Is a directory"), "{err}");
+    assert!(err.contains("no file is changed"), "{err}");
+    assert!(!folder(root, "unreadable").is_live());
+    assert_eq!(
+        folder_files(&root.join("unreadable"), &["state.json", "daemon.log"]),
+        before
+    );
+    for (path, bytes) in &good {
+        assert_eq!(&std::fs::read(path).unwrap(), bytes, "{}", path.display());
+    }
+    let s = status(root, "unreadable");
+    assert_eq!(s["state"], "blocked", "{s}");
+    assert!(s["blocked"]
+        .as_str()
+        .unwrap()
+        .contains("checkpoint-00000004.bin"));
+    assert!(s["resume_command"].is_null(), "{s}");
+    // Its user had stopped it: `resume --all` leaves it alone.
+    let said = ok(root, &["resume", "--all"]);
+    assert!(said.contains("unreadable: skipped (blocked)"), "{said}");
+
+    std::fs::remove_dir(&in_the_way).unwrap();
+    ok(root, &["resume", "unreadable"]);
+    assert_eq!(state(root, "unreadable"), "running");
+    assert!(checkpoints(root, "unreadable").len() == 3);
+    ok(root, &["stop", "unreadable"]);
+}
+
+#[test]
+fn a_run_without_usable_checkpoints_restarts_only_from_scratch_when_asked() {
+    reference();
+    let root = TestRoot::new();
+    let root = root.path();
+    start(root, "lost", &["--checkpoint-every", "1h"]);
+    wait_until("the first steps", || step(root, "lost") > 0);
+    ok(root, &["save", "lost"]);
+    ok(root, &["save", "lost"]);
+    ok(root, &["stop", "lost"]);
+    let history = std::fs::read(root.join("lost/history.csv")).unwrap();
+
+    // Every checkpoint corrupt.
+    for path in checkpoints(root, "lost") {
+        let mut bytes = std::fs::read(&path).unwrap();
+        let at = bytes.len() / 2;
+        bytes[at] ^= 0x20;
+        std::fs::write(&path, bytes).unwrap();
+    }
+    let err = fails(root, &["resume", "lost"]);
+    assert!(err.contains("every checkpoint is damaged"), "{err}");
+    assert!(err.contains("itsdem resume lost --from-scratch"), "{err}");
+    assert_eq!(checkpoints(root, "lost").len(), 3, "nothing is set aside");
+
+    // Every checkpoint gone.
+    for path in checkpoints(root, "lost") {
+        std::fs::remove_file(path).unwrap();
+    }
+    let err = fails(root, &["resume", "lost"]);
+    assert!(err.contains("a checkpoint at step"), "{err}");
+    assert!(err.contains("was written but none is left"), "{err}");
+    assert_eq!(
+        std::fs::read(root.join("lost/history.csv")).unwrap(),
+        history
+    );
+    assert_eq!(state(root, "lost"), "blocked");
+
+    let out = itsdem(root, &["resume", "lost", "--from-scratch"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        said.contains("starting again from step 0 as asked"),
+        "{said}"
+    );
+    wait_finished(root, "lost");
+    wait_until("the daemon to exit", || !folder(root, "lost").is_live());
+    assert_same_as_reference(&root.join("lost"));
+    let err = fails(root, &["resume", "lost", "--from-scratch"]);
+    assert!(err.contains("finished"), "{err}");
+}
+
+#[test]
+fn a_checkpoint_of_another_seed_is_refused() {
+    let root = TestRoot::new();
+    let root = root.path();
+    let mine = stopped_with_checkpoints(root, "a", &["--checkpoint-every", "1h"]);
+    let theirs = stopped_with_checkpoints(root, "b", &["--checkpoint-every", "1h", "--seed", "2"]);
+    let a_seed = folder(root, "a").read_record().unwrap().seed;
+    assert_ne!(a_seed, 2);
+    std::fs::copy(&theirs[2].0, root.join("a/checkpoint-00000004.bin")).unwrap();
+    let err = fails(root, &["resume", "a"]);
+    assert!(
+        err.contains("seed 2") && err.contains(&format!("seed is {a_seed}")),
+        "{err}"
+    );
+    for (path, bytes) in &mine {
+        assert_eq!(&std::fs::read(path).unwrap(), bytes, "{}", path.display());
+    }
+}
+
+/// Lines of the run's log that contain `what`.
+fn log_lines(root: &Path, name: &str, what: &str) -> usize {
+    std::fs::read_to_string(root.join(name).join("daemon.log"))
+        .unwrap()
+        .lines()
+        .filter(|l| l.contains(what))
+        .count()
+}
+
+#[test]
+fn a_failing_checkpoint_waits_a_period_and_is_shown() {
+    let root = TestRoot::new();
+    let root = root.path();
+    start_slow(root, "failing", &["--checkpoint-every", "1s"]);
+    // history.csv made a folder: every checkpoint attempt fails after its file is written.
+    let history = root.join("failing/history.csv");
+    if history.is_file() {
+        std::fs::remove_file(&history).unwrap();
+    }
+    std::fs::create_dir(&history).unwrap();
+    wait_until("a failed checkpoint in the status", || {
+        status(root, "failing")["last_checkpoint_error"]
+            .as_str()
+            .is_some_and(|e| e.contains("history.csv"))
+    });
+    let since = Instant::now();
+    let first = log_lines(root, "failing", "periodic checkpoint failed");
+    wait_until("two more attempts", || {
+        log_lines(root, "failing", "periodic checkpoint failed") >= first + 2
+    });
+    let attempts = log_lines(root, "failing", "periodic checkpoint failed") - first;
+    let periods = since.elapsed().as_secs() as usize + 2;
+    assert!(
+        attempts <= periods,
+        "{attempts} attempts in {} periods of 1 s",
+        periods - 2
+    );
+    let s = status(root, "failing");
+    let error = s["last_checkpoint_error"].as_str().unwrap();
+    assert!(
+        error.contains("was written, but history.csv was not updated"),
+        "{error}"
+    );
+    let listed = ok(root, &["ls"]);
+    assert!(
+        listed.contains("FAILED") && listed.contains("history.csv"),
+        "{listed}"
+    );
+    let shown = ok(root, &["status", "failing"]);
+    assert!(shown.contains("CHECKPOINT FAILED"), "{shown}");
+    assert!(checkpoints(root, "failing").len() <= 3);
+
+    let err = fails(root, &["stop", "failing"]);
+    assert!(err.contains("stopped; the checkpoint at step"), "{err}");
+    assert!(err.contains("was written, but history.csv"), "{err}");
+}
+
+#[test]
+fn temporaries_of_interrupted_writes_are_removed_at_start() {
+    let root = TestRoot::new();
+    let root = root.path();
+    stopped_with_checkpoints(root, "tidy", &["--checkpoint-every", "1h"]);
+    let left = [
+        root.join("tidy/.tmpAbC123"),
+        root.join("tidy/frames/.tmpXyZ789"),
+    ];
+    for path in &left {
+        std::fs::write(path, vec![7u8; 100_000]).unwrap();
+    }
+    let user_file = root.join("tidy/.tmp-notes.txt");
+    std::fs::write(&user_file, b"mine").unwrap();
+    ok(root, &["resume", "tidy"]);
+    for path in &left {
+        assert!(!path.exists(), "{} is still there", path.display());
+    }
+    assert!(user_file.is_file());
+    assert!(log_lines(root, "tidy", "left by a write that was interrupted") == 2);
+    ok(root, &["stop", "tidy"]);
+}
+
+#[test]
+fn a_run_that_cannot_be_set_up_leaves_no_folder() {
+    use std::os::unix::process::CommandExt;
+    let root = TestRoot::new();
+    let root = root.path();
+    let smoke = smoke();
+    // A file size limit makes the writes fail as a full disk does, even for root: config.toml
+    // does not fit in 16 bytes. SIGXFSZ is ignored so that the write fails instead of the
+    // process being killed.
+    let mut command = Command::new(BIN);
+    command
+        .args(["run", smoke.to_str().unwrap(), "--name", "ghost", "--dir"])
+        .arg(root);
+    // SAFETY: setrlimit and signal are async-signal-safe; nothing is allocated.
+    unsafe {
+        command.pre_exec(|| {
+            let limit = libc::rlimit {
+                rlim_cur: 16,
+                rlim_max: 16,
+            };
+            libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+            if libc::setrlimit(libc::RLIMIT_FSIZE, &limit) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    let out = command.output().unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("cannot set up the run \"ghost\""), "{err}");
+    assert!(err.contains("File too large"), "{err}");
+    assert!(!root.join("ghost").exists(), "a ghost folder is left");
+    start(root, "ghost", &["--foreground", "--max-steps", "20"]);
+    assert_eq!(state(root, "ghost"), "finished");
+}
+
+#[test]
+fn a_daemon_that_does_not_answer_is_reported_and_marked_stale() {
+    let root = TestRoot::new();
+    let root = root.path();
+    start_slow(root, "frozen", &[]);
+    wait_until("the first steps", || step(root, "frozen") > 0);
+    let pid = daemon_pid(root, "frozen");
+    // SAFETY: sending a signal has no memory-safety preconditions.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGSTOP) }, 0);
+    let asking = |args: &'static [&'static str]| {
+        let root = root.to_path_buf();
+        std::thread::spawn(move || itsdem(&root, args))
+    };
+    let pause = asking(&["pause", "frozen"]);
+    let follow = asking(&["status", "frozen", "--follow"]);
+    let shown = asking(&["status", "frozen", "--json"]);
+    let pause = pause.join().unwrap();
+    let follow = follow.join().unwrap();
+    let shown = shown.join().unwrap();
+    // SAFETY: as above.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGCONT) }, 0);
+    for out in [&pause, &follow] {
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("does not answer"), "{err}");
+        assert!(err.contains(&format!("pid {pid}")), "{err}");
+    }
+    assert!(shown.status.success());
+    let v: Value = serde_json::from_slice(&shown.stdout).unwrap();
+    assert!(
+        v["stale"]
+            .as_str()
+            .is_some_and(|s| s.contains("does not answer")),
+        "{v}"
+    );
+    assert!(status(root, "frozen")["stale"].is_null());
+    ok(root, &["stop", "frozen"]);
+}
+
+#[test]
+fn a_client_with_another_tmpdir_finds_the_fallback_socket() {
+    let root = TestRoot::new();
+    let deep = root.path().join("d".repeat(100));
+    std::fs::create_dir_all(&deep).unwrap();
+    let config = slow(root.path());
+    let tmp = |name: &str| {
+        let dir = root.path().join(name);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    };
+    let with_tmpdir = |tmpdir: &Path, args: &[&str]| {
+        let out = Command::new(BIN)
+            .args(args)
+            .arg("--dir")
+            .arg(&deep)
+            .env("TMPDIR", tmpdir)
+            .stdin(Stdio::null())
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let (daemons, clients) = (tmp("daemons-tmp"), tmp("clients-tmp"));
+    with_tmpdir(
+        &daemons,
+        &[
+            "run",
+            config.to_str().unwrap(),
+            "--name",
+            "far",
+            "--threads",
+            "1",
+        ],
+    );
+    let socket = folder(&deep, "far").socket_path();
+    assert!(socket.starts_with(&daemons), "{}", socket.display());
+    wait_until("steps seen by a client of another TMPDIR", || {
+        let v: Value =
+            serde_json::from_str(&with_tmpdir(&clients, &["status", "far", "--json"])).unwrap();
+        v["stale"].is_null() && v["step"].as_u64().unwrap() > 0
+    });
+    let said = with_tmpdir(&clients, &["pause", "far"]);
+    assert!(said.contains("paused"), "{said}");
+    with_tmpdir(&clients, &["stop", "far"]);
+}
+
+#[test]
+fn a_run_that_ends_before_it_answers_is_a_success() {
+    let root = TestRoot::new();
+    let root = root.path();
+    let out = ok(
+        root,
+        &[
+            "run",
+            smoke().to_str().unwrap(),
+            "--name",
+            "short",
+            "--max-steps",
+            "1",
+        ],
+    );
+    assert!(out.contains("short"), "{out}");
+    wait_finished(root, "short");
+}
+
+#[test]
+fn stop_then_resume_at_once_and_parallel_resumes_start_one_daemon() {
+    let root = TestRoot::new();
+    let root = root.path();
+    start_slow(root, "raced", &["--checkpoint-every", "1h"]);
+    for _ in 0..3 {
+        ok(root, &["stop", "raced"]);
+        ok(root, &["resume", "raced"]);
+    }
+    ok(root, &["stop", "raced"]);
+
+    let resumes: Vec<_> = (0..6)
+        .map(|_| {
+            let root = root.to_path_buf();
+            std::thread::spawn(move || itsdem(&root, &["resume", "raced"]))
+        })
+        .collect();
+    let outs: Vec<Output> = resumes.into_iter().map(|t| t.join().unwrap()).collect();
+    let started: Vec<&Output> = outs.iter().filter(|o| o.status.success()).collect();
+    assert_eq!(started.len(), 1, "exactly one resume starts a daemon");
+    for out in outs.iter().filter(|o| !o.status.success()) {
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("already running"), "{err}");
+    }
+    let said = String::from_utf8_lossy(&started[0].stdout);
+    let pid = daemon_pid(root, "raced");
+    assert!(said.contains(&format!("daemon pid {pid}")), "{said}");
+    // SAFETY: signal 0 only checks that the process exists.
+    assert_eq!(unsafe { libc::kill(pid, 0) }, 0, "the printed daemon lives");
+    ok(root, &["stop", "raced"]);
+    assert_eq!(state(root, "raced"), "stopped");
+    assert!(!folder(root, "raced").is_live());
+}
+
+#[test]
+fn a_symbolic_link_in_the_run_folder_is_not_followed() {
+    let root = TestRoot::new();
+    let root = root.path();
+    stopped_with_checkpoints(root, "linked", &["--checkpoint-every", "1h"]);
+    let victim = root.join("victim.txt");
+    std::fs::write(&victim, b"precious").unwrap();
+    let log = root.join("linked/daemon.log");
+    std::fs::remove_file(&log).unwrap();
+    std::os::unix::fs::symlink(&victim, &log).unwrap();
+    let err = fails(root, &["resume", "linked"]);
+    assert!(err.contains("daemon.log is a symbolic link"), "{err}");
+    assert_eq!(std::fs::read(&victim).unwrap(), b"precious");
+    assert!(!folder(root, "linked").is_live());
+}
+
+#[test]
+fn sigusr1_checkpoints_instead_of_killing_the_daemon() {
+    let root = TestRoot::new();
+    let root = root.path();
+    start_slow(root, "usr1", &["--checkpoint-every", "1h"]);
+    wait_until("the first steps", || step(root, "usr1") > 0);
+    let pid = daemon_pid(root, "usr1");
+    // SAFETY: sending a signal has no memory-safety preconditions.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGUSR1) }, 0);
+    wait_until("the SIGUSR1 checkpoint", || {
+        checkpoints(root, "usr1").len() == 1
+    });
+    assert_eq!(state(root, "usr1"), "running");
+    ok(root, &["stop", "usr1"]);
 }
