@@ -1130,3 +1130,86 @@ fn sigusr1_checkpoints_instead_of_killing_the_daemon() {
     assert_eq!(state(root, "usr1"), "running");
     ok(root, &["stop", "usr1"]);
 }
+
+/// The smoke config with `changes` (table, key, value) applied, written into `root`.
+fn changed_smoke(root: &Path, file: &str, changes: &[(&str, &str, toml::Value)]) -> PathBuf {
+    let text = std::fs::read_to_string(smoke()).unwrap();
+    let mut config: toml::Table = text.parse().unwrap();
+    for (table, key, value) in changes {
+        config[*table]
+            .as_table_mut()
+            .unwrap()
+            .insert(key.to_string(), value.clone());
+    }
+    let path = root.join(file);
+    std::fs::write(&path, toml::to_string(&config).unwrap()).unwrap();
+    path
+}
+
+#[test]
+fn runs_that_cannot_fit_or_would_not_end_are_refused_with_their_figures() {
+    let root = TestRoot::new();
+    let root = root.path();
+    let refused = |file: &str, changes: &[(&str, &str, toml::Value)], why: &str| {
+        let config = changed_smoke(root, file, changes);
+        let err = fails(root, &["run", config.to_str().unwrap(), "--name", "absurd"]);
+        assert!(err.contains(why), "{file}: {err}");
+        assert!(err.contains("--override-limits"), "{err}");
+        assert!(!root.join("absurd").exists(), "{file}: a folder was made");
+        err
+    };
+    let err = refused(
+        "huge.toml",
+        &[("specimen", "diameter_mm", 1e9.into())],
+        "of memory is available",
+    );
+    assert!(err.contains("discs"), "{err}");
+    refused(
+        "fine.toml",
+        &[("specimen", "disc_diameter_mm", 1e-6.into())],
+        "of memory is available",
+    );
+    refused(
+        "crawl.toml",
+        &[("loading", "rate_mm_per_min", 1e-300.into())],
+        "would not end",
+    );
+    refused(
+        "stiff.toml",
+        &[("burgers", "e1_kpa", 1e300.into())],
+        "would not end",
+    );
+    refused(
+        "dense.toml",
+        &[
+            ("output", "record_every_mm", 1e-9.into()),
+            ("output", "frame_every_records", 1.into()),
+        ],
+        "every step would be recorded",
+    );
+    let said = ok(
+        root,
+        &[
+            "run",
+            root.join("dense.toml").to_str().unwrap(),
+            "--name",
+            "absurd",
+            "--override-limits",
+        ],
+    );
+    assert!(said.contains("daemon pid"), "{said}");
+    ok(root, &["stop", "absurd"]);
+    let said = ok(
+        root,
+        &[
+            "run",
+            smoke().to_str().unwrap(),
+            "--name",
+            "sane",
+            "--foreground",
+            "--max-steps",
+            "10",
+        ],
+    );
+    assert!(said.contains("sane: estimate: about"), "{said}");
+}

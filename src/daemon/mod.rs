@@ -3,6 +3,7 @@
 //! over a Unix socket in the run's folder.
 //!
 //! - [`runfolder`]: the folder of a run, its lock and its record;
+//! - [`budget`]: what a run will cost, checked before it starts;
 //! - [`checkpoint`]: the checkpoint file format and its rotation;
 //! - [`runner`]: the stepping loop;
 //! - [`server`]: the control socket;
@@ -10,6 +11,7 @@
 //! - [`spawn`]: detaching a daemon from the terminal;
 //! - [`client`]: the connection and the client commands.
 
+pub mod budget;
 pub mod checkpoint;
 pub mod client;
 pub mod process;
@@ -29,6 +31,7 @@ pub use client::{command, ls, status, LsArgs, NameArgs, StatusArgs};
 use crate::config::Config;
 use crate::output;
 use crate::protocol::RunState;
+use crate::simulate;
 use runfolder::{root, RunFolder, RunLock, RunRecord};
 
 #[derive(Debug, clap::Args)]
@@ -56,6 +59,10 @@ pub struct RunArgs {
     /// Folder holding the runs (default: $ITSDEM_HOME, else ./checkpoints).
     #[arg(long)]
     pub dir: Option<PathBuf>,
+    /// Start the run even if its estimate says it cannot fit in memory or on disk, or would
+    /// not end.
+    #[arg(long)]
+    pub override_limits: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -129,7 +136,17 @@ pub fn run(args: RunArgs) -> Result<()> {
         .name
         .clone()
         .unwrap_or_else(|| output::run_name(&output::config_stem(&args.config), seed));
-    let folder = RunFolder::create(&root(args.dir.as_deref()), &name)?;
+    let root = root(args.dir.as_deref());
+    if args.override_limits {
+        note!("{name}: --override-limits: the run's estimate is not checked");
+    } else {
+        let geometry = budget::check_geometry(&config, budget::memory_available())?;
+        let sim = simulate::build(&config, seed)?;
+        let free = root.ancestors().find_map(budget::disk_free);
+        let estimate = budget::check_run(&config, &sim, args.max_steps, geometry, free)?;
+        say!("{name}: estimate: {}", estimate.describe());
+    }
+    let folder = RunFolder::create(&root, &name)?;
     let record = RunRecord {
         name: name.clone(),
         mixture: config.mixture.clone(),
