@@ -31,6 +31,20 @@ pub enum ConfigError {
     },
 }
 
+/// `text` with its control characters (but line breaks) escaped, so that a config line
+/// quoted in an error cannot move the cursor or recolour the terminal.
+fn printable(text: &str) -> String {
+    text.chars()
+        .map(|c| {
+            if c.is_control() && c != '\n' {
+                c.escape_default().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
+}
+
 /// The whole configuration, as written in a `configs/*.toml` file.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -226,7 +240,7 @@ impl Config {
     pub fn from_toml(text: &str, path: &Path) -> Result<Config, ConfigError> {
         let config: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
             path: path.to_path_buf(),
-            message: e.to_string(),
+            message: printable(&e.to_string()),
         })?;
         config.validate(path)?;
         Ok(config)
@@ -329,17 +343,35 @@ impl Config {
         positive("fracture.ss_max_kpa", f.ss_max_kpa)?;
         positive("fracture.ks0_kpa_per_mm", f.ks0_kpa_per_mm)?;
         positive("fracture.gs_kpa_mm", f.gs_kpa_mm)?;
-        // The bilinear law needs the final opening 2G/S beyond the onset opening S/K0.
-        if 2.0 * f.gn_kpa_mm / f.sn_max_kpa <= f.sn_max_kpa / f.kn0_kpa_per_mm {
+        // The bilinear law needs the final opening 2G/S beyond the onset opening S/K, with K
+        // the traction stiffness the bonds will have: Kn0 read literally, or E1 over the
+        // connector's mastic length, softest for the longest (a disc diameter).
+        let (kn, kn_name) = match self.model.stiffness_reading {
+            StiffnessReading::Literal => (f.kn0_kpa_per_mm, "Kn0".to_string()),
+            StiffnessReading::Modulus => (
+                self.burgers.e1_kpa / s.disc_diameter_mm,
+                "E1 / disc diameter (stiffness_reading = \"modulus\")".to_string(),
+            ),
+        };
+        let ks = kn * f.ks0_kpa_per_mm / f.kn0_kpa_per_mm;
+        if 2.0 * f.gn_kpa_mm / f.sn_max_kpa <= f.sn_max_kpa / kn {
             return Err(invalid(
                 "fracture.gn_kpa_mm",
-                "too small: the bilinear law needs Kn0 > Snmax^2 / (2 Gn)".to_string(),
+                format!(
+                    "too small: the bilinear law needs the normal bond stiffness, {kn_name} = \
+                     {kn} kPa/mm, above Snmax^2 / (2 Gn) = {} kPa/mm",
+                    f.sn_max_kpa * f.sn_max_kpa / (2.0 * f.gn_kpa_mm)
+                ),
             ));
         }
-        if 2.0 * f.gs_kpa_mm / f.ss_max_kpa <= f.ss_max_kpa / f.ks0_kpa_per_mm {
+        if 2.0 * f.gs_kpa_mm / f.ss_max_kpa <= f.ss_max_kpa / ks {
             return Err(invalid(
                 "fracture.gs_kpa_mm",
-                "too small: the bilinear law needs Ks0 > Ssmax^2 / (2 Gs)".to_string(),
+                format!(
+                    "too small: the bilinear law needs the shear bond stiffness, {kn_name} x \
+                     Ks0/Kn0 = {ks} kPa/mm, above Ssmax^2 / (2 Gs) = {} kPa/mm",
+                    f.ss_max_kpa * f.ss_max_kpa / (2.0 * f.gs_kpa_mm)
+                ),
             ));
         }
         for (name, solid) in [("aggregate", &self.aggregate), ("steel", &self.steel)] {

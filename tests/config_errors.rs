@@ -153,3 +153,30 @@ fn bench_names_a_bad_argument() {
         assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
     }
 }
+
+#[test]
+fn the_bilinear_check_uses_the_stiffness_that_will_run() {
+    // Half of MDC-19's Gn: Snmax^2 / (2 Gn) = 5818 kPa/mm is above Kn0 = 4000 but far below
+    // E1 / disc diameter = 200000 kPa/mm, the bonds' stiffness under the default reading.
+    let half_gn = replace_line(&smoke_text(), "gn_kpa_mm", "gn_kpa_mm = 220");
+    Config::from_toml(&half_gn, Path::new("ok.toml"))
+        .expect("sound under stiffness_reading = modulus");
+    let literal = replace_line(
+        &half_gn,
+        "stiffness_reading",
+        "stiffness_reading = \"literal\"",
+    );
+    let e = error_of(&literal);
+    assert!(
+        e.contains("fracture.gn_kpa_mm") && e.contains("Kn0 = 4000"),
+        "{e}"
+    );
+}
+
+#[test]
+fn control_characters_of_a_config_line_are_escaped_in_the_error() {
+    let text = replace_line(&smoke_text(), "mixture", "mixture = \"A\u{1b}[2J\u{7}B\" x");
+    let e = error_of(&text);
+    assert!(!e.chars().any(|c| c.is_control() && c != '\n'), "{e:?}");
+    assert!(e.contains("\\u{1b}[2J"), "{e}");
+}
