@@ -1213,3 +1213,60 @@ fn runs_that_cannot_fit_or_would_not_end_are_refused_with_their_figures() {
     );
     assert!(said.contains("sane: estimate: about"), "{said}");
 }
+
+#[test]
+fn a_stalled_checkpoint_write_does_not_hold_up_stepping() {
+    let root = TestRoot::new();
+    let root = root.path();
+    // The daemon's writer holds every checkpoint back while this file exists: a disk whose
+    // fsync stalls, without timing anything.
+    let hold = root.join("hold-writes");
+    std::fs::write(&hold, b"").unwrap();
+    let config = slow(root);
+    let out = Command::new(BIN)
+        .args([
+            "run",
+            config.to_str().unwrap(),
+            "--name",
+            "stalled",
+            "--threads",
+            "1",
+        ])
+        .args(["--checkpoint-every", "1h", "--dir"])
+        .arg(root)
+        .env("ITSDEM_TEST_HOLD_WRITES", &hold)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    wait_until("the first steps", || step(root, "stalled") > 0);
+    let saving = {
+        let root = root.to_path_buf();
+        std::thread::spawn(move || itsdem(&root, &["save", "stalled"]))
+    };
+    wait_until("the writer to hold the checkpoint", || {
+        log_lines(root, "stalled", "holding the checkpoint of step") == 1
+    });
+    let before = step(root, "stalled");
+    wait_until("steps while the checkpoint is held", || {
+        step(root, "stalled") > before + 100
+    });
+    assert!(
+        !saving.is_finished(),
+        "the save answered although its write is held"
+    );
+    assert!(checkpoints(root, "stalled").is_empty());
+    std::fs::remove_file(&hold).unwrap();
+    let out = saving.join().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(checkpoints(root, "stalled").len(), 1);
+    ok(root, &["stop", "stalled"]);
+}

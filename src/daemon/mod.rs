@@ -8,6 +8,7 @@
 //! - [`runner`]: the stepping loop;
 //! - [`server`]: the control socket;
 //! - [`process`]: one daemon process from start to end;
+//! - [`writer`]: the thread that writes the run's files off the stepping thread;
 //! - [`spawn`]: detaching a daemon from the terminal;
 //! - [`client`]: the connection and the client commands.
 
@@ -19,6 +20,7 @@ pub mod runfolder;
 pub mod runner;
 pub mod server;
 pub mod spawn;
+pub mod writer;
 
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};

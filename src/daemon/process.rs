@@ -274,7 +274,7 @@ fn drive(folder: &RunFolder, plan: Plan) -> Result<Outcome> {
     let listener = server::bind(&socket)?;
     setup.record.socket = Some(socket.clone());
     let (commands, received) = std::sync::mpsc::channel();
-    let (runner, live, history) = Runner::new(setup, received);
+    let (runner, live, history) = Runner::new(setup, received, commands.clone());
     let outcome = runtime.block_on(async {
         let listener = tokio::net::UnixListener::from_std(listener)?;
         let ending = CancellationToken::new();

@@ -1,18 +1,19 @@
 //! The stepping loop of a daemon, on a thread of its own: steps the simulation in short
 //! chunks, takes commands between chunks, publishes its status without ever waiting for a
-//! client, and checkpoints on time, on request and at the end.
+//! client, and checkpoints on time, on request and at the end. The files are written by the
+//! [`Writer`] thread: stepping only waits for the disk at the end of the run.
 
-use std::path::Path;
-use std::sync::mpsc::{Receiver, TryRecvError};
+use std::sync::mpsc::{Receiver, Sender, TryRecvError};
 use std::sync::{Arc, RwLock};
 use std::time::{Duration, Instant, SystemTime};
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use tokio::sync::{oneshot, watch};
 
 use crate::config::Config;
 use crate::daemon::checkpoint;
 use crate::daemon::runfolder::{age_s, RunFolder, RunRecord};
+use crate::daemon::writer::{CheckpointFailure, CheckpointJob, Writer, Written};
 use crate::model::measure::HistoryRow;
 use crate::model::Simulation;
 use crate::output;
@@ -34,6 +35,8 @@ pub enum Command {
     Checkpoint(&'static str),
     /// Write a checkpoint and end the daemon, leaving the run resumable (SIGTERM, SIGINT).
     Shutdown(&'static str),
+    /// The writer's report on a checkpoint.
+    Written(Box<Written>),
 }
 
 /// The latest status, as published after every chunk of steps.
@@ -41,14 +44,6 @@ pub enum Command {
 pub struct Live {
     pub status: RunStatus,
     pub last_checkpoint: Option<SystemTime>,
-}
-
-/// What a failed checkpoint attempt left: the error, and whether the checkpoint file itself
-/// was written (the history or the record may have failed after it).
-#[derive(Debug)]
-struct CheckpointFailure {
-    message: String,
-    written: bool,
 }
 
 impl Live {
@@ -84,6 +79,11 @@ pub struct Runner {
     config: Config,
     record: RunRecord,
     commands: Receiver<Command>,
+    /// Where the writer reports (the same queue as `commands`).
+    reports: Sender<Command>,
+    writer: Option<Writer>,
+    /// Checkpoints queued to the writer and not reported yet.
+    writes_in_flight: usize,
     live: watch::Sender<Live>,
     history: SharedHistory,
     checkpoint_every: Duration,
@@ -113,9 +113,11 @@ pub struct RunnerSetup {
 
 impl Runner {
     /// A runner and the channels the server reads: its first status and its history.
+    /// `reports` sends to `commands`: the writer reports there.
     pub fn new(
         setup: RunnerSetup,
         commands: Receiver<Command>,
+        reports: Sender<Command>,
     ) -> (Self, watch::Receiver<Live>, SharedHistory) {
         let history: SharedHistory = Arc::new(RwLock::new(setup.sim.history().to_vec()));
         let paused = setup.record.state == RunState::Paused;
@@ -142,6 +144,9 @@ impl Runner {
             config: setup.config,
             record,
             commands,
+            reports,
+            writer: None,
+            writes_in_flight: 0,
             live,
             history: history.clone(),
             checkpoint_every: setup.checkpoint_every,
@@ -168,8 +173,9 @@ impl Runner {
     /// Steps the run until it finishes, is stopped or is asked to exit, then writes its
     /// final checkpoint and files.
     pub fn run(mut self) -> Result<Outcome> {
-        self.save_record()?;
+        self.folder.write_record(&self.record_now())?;
         output::write_geometry(&self.folder.dir, &self.sim.geometry())?;
+        self.writer = Some(Writer::start(self.folder.clone(), self.reports.clone())?);
         let outcome = self.step_until_end();
         self.finish(outcome)?;
         Ok(outcome)
@@ -187,17 +193,12 @@ impl Runner {
                 return Outcome::Finished;
             }
             self.step_chunk();
-            if Instant::now() >= self.next_checkpoint {
-                // A failure waits a whole period like a success: a full disk or a folder in
-                // the way is not fixed by retrying every chunk, and each retry costs space.
+            // A failure waits a whole period like a success: a full disk or a folder in the
+            // way is not fixed by retrying every chunk, and each retry costs space. A
+            // checkpoint still being written postpones the next.
+            if Instant::now() >= self.next_checkpoint && self.writes_in_flight == 0 {
                 self.next_checkpoint = Instant::now() + self.checkpoint_every;
-                if let Err(e) = self.checkpoint() {
-                    tracing::error!(
-                        "periodic checkpoint failed (next attempt in {}s): {}",
-                        self.checkpoint_every.as_secs(),
-                        e.message
-                    );
-                }
+                self.checkpoint("periodic", None);
             }
         }
     }
@@ -251,10 +252,7 @@ impl Runner {
                 };
                 reply(to, answer);
             }
-            Command::Save(to) => {
-                let answer = self.checkpoint().map_err(|e| e.message);
-                reply(to, answer);
-            }
+            Command::Save(to) => self.checkpoint("save", Some(to)),
             Command::Stop(to) => {
                 tracing::info!("stop requested at step {}", self.sim.steps());
                 self.stop_reply = Some(to);
@@ -265,14 +263,34 @@ impl Runner {
             }
             Command::Checkpoint(signal) => {
                 tracing::info!("{signal}: writing a checkpoint");
-                if let Err(e) = self.checkpoint() {
-                    tracing::error!("checkpoint failed: {}", e.message);
-                }
+                self.checkpoint(signal, None);
             }
             Command::Shutdown(signal) => {
                 tracing::info!("{signal}: checkpointing and exiting; the run stays resumable");
                 return Some(Outcome::Interrupted);
             }
+            Command::Written(written) => {
+                let _ = self.on_written(*written);
+            }
+        }
+        None
+    }
+
+    /// A command that comes while the final checkpoint is written: the run is ending.
+    fn handle_while_ending(
+        &mut self,
+        command: Command,
+    ) -> Option<Result<String, CheckpointFailure>> {
+        let ending = || Err("the run is ending".to_string());
+        match command {
+            Command::Pause(to) | Command::Continue(to) | Command::Save(to) | Command::Stop(to) => {
+                let _ = to.send(ending());
+            }
+            Command::CrackMap(to) => {
+                let _ = to.send(CrackMap::of(&self.sim));
+            }
+            Command::Checkpoint(_) | Command::Shutdown(_) => {}
+            Command::Written(written) => return Some(self.on_written(*written)),
         }
         None
     }
@@ -303,8 +321,8 @@ impl Runner {
                 ((CHUNK_TARGET.as_secs_f64() / per_step.max(1e-12)) as u64).clamp(1, 20_000);
         }
         for frame in self.sim.take_frames() {
-            if let Err(e) = output::write_frame(&self.folder.dir, &frame) {
-                tracing::error!("cannot write frame of step {}: {e:#}", frame.step);
+            if let Some(writer) = &self.writer {
+                writer.frame(frame);
             }
         }
         self.publish();
@@ -342,70 +360,119 @@ impl Runner {
         }
     }
 
-    fn save_record(&self) -> Result<()> {
+    /// The record with the status as of now.
+    fn record_now(&self) -> RunRecord {
         let mut record = self.record.clone();
         record.status = Some(self.status());
-        self.folder.write_record(&record)
+        record
     }
 
-    /// Writes a checkpoint, the history so far and the record; on failure, says which of
-    /// them failed, keeps the reason for the status and publishes it.
-    fn checkpoint(&mut self) -> Result<String, CheckpointFailure> {
-        let result = self.try_checkpoint();
-        self.last_checkpoint_error = result.as_ref().err().map(|e| e.message.clone());
-        self.publish();
-        if result.is_err() {
-            if let Err(e) = self.save_record() {
-                tracing::error!("cannot write the run record: {e:#}");
+    /// Queues the record to the writer.
+    fn save_record(&self) -> Result<()> {
+        if let Some(writer) = &self.writer {
+            writer.record(self.record_now());
+        }
+        Ok(())
+    }
+
+    /// Takes a snapshot and queues it to the writer; `reply` gets the outcome once written.
+    fn checkpoint(&mut self, why: &'static str, reply: Option<Reply>) {
+        let step = self.sim.steps();
+        let queued = Instant::now();
+        self.writes_in_flight += 1;
+        let bytes = match checkpoint::encode(&self.sim, &self.record.config_hash, self.wall_s) {
+            Ok(bytes) => bytes,
+            Err(e) => {
+                // Reported through the queue like the writer's reports, in order.
+                let failure = CheckpointFailure {
+                    message: format!("the checkpoint at step {step} was not written: {e:#}"),
+                    written: false,
+                };
+                let written = Written {
+                    step,
+                    why,
+                    result: Err(failure),
+                    reply,
+                };
+                let _ = self.reports.send(Command::Written(Box::new(written)));
+                return;
             }
+        };
+        match &self.writer {
+            Some(writer) => writer.checkpoint(CheckpointJob {
+                bytes,
+                rows: self.sim.history().to_vec(),
+                step,
+                why,
+                reply,
+                queued,
+            }),
+            None => self.writes_in_flight -= 1,
+        }
+    }
+
+    /// Takes in the writer's report on a checkpoint: the status shows it, the record is
+    /// rewritten, and whoever waits gets the answer. Returns the outcome.
+    fn on_written(&mut self, written: Written) -> Result<String, CheckpointFailure> {
+        let Written {
+            step,
+            why,
+            result,
+            reply,
+        } = written;
+        self.writes_in_flight = self.writes_in_flight.saturating_sub(1);
+        let file_written = match &result {
+            Ok(_) => true,
+            Err(e) => e.written,
+        };
+        if file_written {
+            self.last_checkpoint = Some(SystemTime::now());
+            let newest = self.record.checkpointed_step.map_or(step, |s| s.max(step));
+            self.record.checkpointed_step = Some(newest);
+        }
+        self.last_checkpoint_error = result.as_ref().err().map(|e| e.message.clone());
+        match &result {
+            Ok(message) => tracing::info!("{message}"),
+            Err(e) if why == "periodic" => tracing::error!(
+                "periodic checkpoint failed (next attempt in {}s): {}",
+                self.checkpoint_every.as_secs(),
+                e.message
+            ),
+            Err(e) => tracing::error!("{why} checkpoint failed: {}", e.message),
+        }
+        self.publish();
+        if let Err(e) = self.save_record() {
+            tracing::error!("cannot write the run record: {e:#}");
+        }
+        if let Some(to) = reply {
+            let _ = to.send(result.clone().map_err(|e| e.message));
         }
         result
     }
 
-    fn try_checkpoint(&mut self) -> Result<String, CheckpointFailure> {
-        let start = Instant::now();
-        let step = self.sim.steps();
-        let failed = |written: bool| {
-            move |e: anyhow::Error| CheckpointFailure {
-                message: if written {
-                    format!("the checkpoint at step {step} was written, but {e:#}")
-                } else {
-                    format!("the checkpoint at step {step} was not written: {e:#}")
-                },
-                written,
+    /// Writes the final checkpoint and waits for it (and everything queued before it).
+    fn final_checkpoint(&mut self) -> Result<String, CheckpointFailure> {
+        self.checkpoint("final", None);
+        let mut outcome = Err(CheckpointFailure {
+            message: "the final checkpoint was not written: the writer is gone".into(),
+            written: false,
+        });
+        while self.writes_in_flight > 0 {
+            let Ok(command) = self.commands.recv() else {
+                break;
+            };
+            if let Some(result) = self.handle_while_ending(command) {
+                outcome = result;
             }
-        };
-        let bytes = checkpoint::encode(&self.sim, &self.record.config_hash, self.wall_s)
-            .map_err(failed(false))?;
-        let written = checkpoint::write(&self.folder.dir, &bytes).map_err(failed(false))?;
-        self.last_checkpoint = Some(SystemTime::now());
-        self.next_checkpoint = Instant::now() + self.checkpoint_every;
-        self.record.checkpointed_step = Some(step);
-        output::write_history(&self.folder.dir, self.sim.history())
-            .context("history.csv was not updated")
-            .map_err(failed(true))?;
-        self.publish();
-        self.save_record()
-            .context("the run record was not updated")
-            .map_err(failed(true))?;
-        let message = format!(
-            "checkpoint {} at step {step} ({:.1} MB in {:.0} ms)",
-            file_name(&written.path),
-            bytes.len() as f64 / 1e6,
-            start.elapsed().as_secs_f64() * 1e3
-        );
-        tracing::info!("{message}");
-        if !written.rotation_problems.is_empty() {
-            return Err(failed(true)(anyhow::anyhow!(
-                "rotation left older files: {}",
-                written.rotation_problems.join("; ")
-            )));
         }
-        Ok(message)
+        if let Some(mut writer) = self.writer.take() {
+            writer.finish();
+        }
+        outcome
     }
 
     fn finish(&mut self, outcome: Outcome) -> Result<()> {
-        let saved = self.checkpoint();
+        let saved = self.final_checkpoint();
         match outcome {
             Outcome::Finished => {
                 let summary = simulate::write_results(
@@ -427,7 +494,7 @@ impl Runner {
             Outcome::Interrupted => {}
         }
         self.publish();
-        self.save_record()?;
+        self.folder.write_record(&self.record_now())?;
         if let Some(to) = self.stop_reply.take() {
             let _ = to.send(match &saved {
                 Ok(message) => Ok(format!("stopped; {message}")),
@@ -437,11 +504,6 @@ impl Runner {
         }
         saved.map(|_| ()).map_err(|e| anyhow::anyhow!(e.message))
     }
-}
-
-fn file_name(path: &Path) -> String {
-    path.file_name()
-        .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
 }
 
 fn status_of(
