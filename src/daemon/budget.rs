@@ -79,7 +79,7 @@ pub fn check_geometry(config: &Config, available: Option<f64>) -> Result<Estimat
         frames_bytes: None,
     };
     if let Some(available) = available {
-        if !(estimate.memory_bytes < available) {
+        if estimate.memory_bytes.is_nan() || estimate.memory_bytes >= available {
             bail!(
                 "this specimen needs {}, and {} of memory is available (a {} mm specimen of \
                  {} mm discs); use --override-limits to start it anyway",
@@ -124,7 +124,7 @@ pub fn check_run(
             estimate.describe()
         )
     };
-    if !(steps <= MAX_STEPS) {
+    if steps.is_nan() || steps > MAX_STEPS {
         return refuse(format!(
             "this run would not end: the time step is {:.3e} s and the strip moves {:.3e} mm \
              a step, so reaching loading.max_travel_mm takes {to_max_travel:.3e} steps \
