@@ -738,7 +738,7 @@ fn an_unreadable_checkpoint_refuses_the_resume_and_deletes_nothing() {
         "{err}"
     );
     assert!(err.contains("Is a directory"), "{err}");
-    assert!(err.contains("no file is changed"), "{err}");
+    assert!(err.contains("no checkpoint is touched"), "{err}");
     assert!(!folder(root, "unreadable").is_live());
     assert_eq!(
         folder_files(&root.join("unreadable"), &["state.json", "daemon.log"]),

@@ -42,10 +42,10 @@ pub fn plan(folder: &RunFolder, record: &RunRecord, from_scratch: bool) -> Resul
         |e| match e {
             CheckpointError::Io { .. } => anyhow::anyhow!(
                 "{e}; a read error says nothing about the checkpoint, so the run is not \
-                 started and no file is changed: make it readable and resume again"
+                 started and no checkpoint is touched: make it readable and resume again"
             ),
             e => anyhow::anyhow!(
-                "{e}; the run is not started and no file is changed: move that file out of \
+                "{e}; the run is not started and no checkpoint is touched: move that file out of \
                  {} (or resume with the program and config that wrote it)",
                 folder.dir.display()
             ),
