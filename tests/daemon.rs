@@ -848,6 +848,22 @@ fn log_lines(root: &Path, name: &str, what: &str) -> usize {
         .count()
 }
 
+/// Seconds into the day of the log lines of the run that contain `what`.
+fn log_times(root: &Path, name: &str, what: &str) -> Vec<f64> {
+    std::fs::read_to_string(root.join(name).join("daemon.log"))
+        .unwrap()
+        .lines()
+        .filter(|l| l.contains(what))
+        .map(|l| {
+            // 2026-12-15T15:28:11.332618Z  ERROR ...
+            let clock = l.split_whitespace().next().unwrap();
+            let time = clock.split('T').nth(1).unwrap().trim_end_matches('Z');
+            let parts: Vec<f64> = time.split(':').map(|p| p.parse().unwrap()).collect();
+            parts[0] * 3600.0 + parts[1] * 60.0 + parts[2]
+        })
+        .collect()
+}
+
 #[test]
 fn a_failing_checkpoint_waits_a_period_and_is_shown() {
     let root = TestRoot::new();
@@ -864,18 +880,19 @@ fn a_failing_checkpoint_waits_a_period_and_is_shown() {
             .as_str()
             .is_some_and(|e| e.contains("history.csv"))
     });
-    let since = Instant::now();
-    let first = log_lines(root, "failing", "periodic checkpoint failed");
-    wait_until("two more attempts", || {
-        log_lines(root, "failing", "periodic checkpoint failed") >= first + 2
+    wait_until("three failed attempts", || {
+        log_lines(root, "failing", "periodic checkpoint failed") >= 3
     });
-    let attempts = log_lines(root, "failing", "periodic checkpoint failed") - first;
-    let periods = since.elapsed().as_secs() as usize + 2;
-    assert!(
-        attempts <= periods,
-        "{attempts} attempts in {} periods of 1 s",
-        periods - 2
-    );
+    // The attempts are a period (1 s) apart, by the log's own clock: a load on the machine
+    // can only spread them further.
+    let times = log_times(root, "failing", "periodic checkpoint failed");
+    for pair in times.windows(2) {
+        assert!(
+            pair[1] - pair[0] >= 0.9,
+            "attempts {:.3} s apart: {times:?}",
+            pair[1] - pair[0]
+        );
+    }
     let s = status(root, "failing");
     let error = s["last_checkpoint_error"].as_str().unwrap();
     assert!(
