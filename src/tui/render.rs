@@ -96,7 +96,7 @@ impl Theme {
             RunState::Running => Color::Green,
             RunState::Paused => Color::Yellow,
             RunState::Finished => Color::Cyan,
-            RunState::Stopped | RunState::CrashedResumable => Color::Red,
+            RunState::Stopped | RunState::CrashedResumable | RunState::Blocked => Color::Red,
         }))
     }
     fn cell(&self, kind: CellKind) -> Style {
@@ -201,9 +201,12 @@ fn figure_lines(app: &App, width: usize) -> Vec<Vec<Figure>> {
         ("steps/s", format!("{:.0}", status.steps_per_s)),
         (
             "checkpoint",
-            status
-                .last_checkpoint_age_s
-                .map_or("none".to_string(), |age| format!("{} ago", age_text(age))),
+            match &status.last_checkpoint_error {
+                Some(error) => format!("FAILED: {error}"),
+                None => status
+                    .last_checkpoint_age_s
+                    .map_or("none".to_string(), |age| format!("{} ago", age_text(age))),
+            },
         ),
     ];
     let test = vec![
