@@ -161,13 +161,28 @@ fn checkpoints(root: &Path, name: &str) -> Vec<PathBuf> {
 
 /// The same config and seed run without interruption by `itsdem simulate`, once per test
 /// binary.
+/// The smoke config at a quarter of its loading rate, for the runs that are killed or damaged
+/// at a random moment and compared with [`reference`]: it lasts long enough (several
+/// seconds) for the damage to land before the run ends.
+fn steady() -> &'static Path {
+    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
+    let dir = DIR.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        common::slow_smoke_config(dir.path(), 4.0);
+        dir
+    });
+    static PATH: OnceLock<PathBuf> = OnceLock::new();
+    PATH.get_or_init(|| dir.path().join("slow.toml"))
+}
+
+/// The uninterrupted run of [`steady`], simulated once.
 fn reference() -> &'static Path {
     static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
     DIR.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
         let out = Command::new(BIN)
             .arg("simulate")
-            .arg(smoke())
+            .arg(steady())
             .args(["--threads", "1", "--out"])
             .arg(dir.path())
             .output()
@@ -323,7 +338,7 @@ fn sigkill_then_resume_gives_the_uninterrupted_results() {
     reference();
     let root = TestRoot::new();
     let root = root.path();
-    start(root, "killed", &["--checkpoint-every", "1s"]);
+    start_with(root, steady(), "killed", &["--checkpoint-every", "1s"]);
     wait_until("a periodic checkpoint", || {
         !checkpoints(root, "killed").is_empty()
     });
@@ -364,7 +379,7 @@ fn a_truncated_and_a_bit_flipped_checkpoint_fall_back_to_the_previous_one() {
     reference();
     let root = TestRoot::new();
     let root = root.path();
-    start(root, "damaged", &["--checkpoint-every", "1h"]);
+    start_with(root, steady(), "damaged", &["--checkpoint-every", "1h"]);
     wait_until("the first steps", || step(root, "damaged") > 0);
     ok(root, &["pause", "damaged"]);
     ok(root, &["save", "damaged"]);
@@ -800,7 +815,7 @@ fn a_run_without_usable_checkpoints_restarts_only_from_scratch_when_asked() {
     reference();
     let root = TestRoot::new();
     let root = root.path();
-    start(root, "lost", &["--checkpoint-every", "1h"]);
+    start_with(root, steady(), "lost", &["--checkpoint-every", "1h"]);
     wait_until("the first steps", || step(root, "lost") > 0);
     ok(root, &["save", "lost"]);
     ok(root, &["save", "lost"]);

@@ -1303,6 +1303,9 @@ mod from_files {
                 state: RunState::Paused,
                 pid: Some(999_999),
                 status: Some(status),
+                checkpointed_step: None,
+                socket: None,
+                blocked: None,
             })
             .unwrap();
         let itsdem = |args: &[&str]| {

@@ -141,7 +141,7 @@ impl EnergyReport {
 }
 
 /// One row of history.csv.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct HistoryRow {
     pub step: u64,
     pub time_s: f64,

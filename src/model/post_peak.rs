@@ -126,15 +126,10 @@ mod tests {
     fn row(step: u64, travel_mm: f64, load: f64) -> HistoryRow {
         HistoryRow {
             step,
-            time_s: 0.0,
             top_displacement_mm: travel_mm,
-            vertical_strain: 0.0,
-            horizontal_deformation_mm: 0.0,
             load_top_n: load,
             load_bottom_n: load,
-            broken_bonds: 0,
-            kinetic_j: 0.0,
-            strain_energy_j: 0.0,
+            ..HistoryRow::default()
         }
     }
 
