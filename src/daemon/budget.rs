@@ -168,14 +168,7 @@ pub fn memory_available() -> Option<f64> {
 
 /// Free space for an unprivileged user on the file system holding `dir`, if known.
 pub fn disk_free(dir: &Path) -> Option<f64> {
-    use std::os::unix::ffi::OsStrExt;
-    let path = std::ffi::CString::new(dir.as_os_str().as_bytes()).ok()?;
-    // SAFETY: statvfs fills the zeroed struct for a NUL-terminated path that lives for the
-    // call; on failure the struct is not read.
-    let mut stat: libc::statvfs = unsafe { std::mem::zeroed() };
-    if unsafe { libc::statvfs(path.as_ptr(), &mut stat) } != 0 {
-        return None;
-    }
+    let stat = rustix::fs::statvfs(dir).ok()?;
     Some(stat.f_bavail as f64 * stat.f_frsize as f64)
 }
 

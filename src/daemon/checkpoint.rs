@@ -237,7 +237,7 @@ pub fn read_no_follow(path: &Path) -> std::io::Result<Vec<u8>> {
     use std::os::unix::fs::OpenOptionsExt;
     let mut file = std::fs::OpenOptions::new()
         .read(true)
-        .custom_flags(libc::O_NOFOLLOW)
+        .custom_flags(rustix::fs::OFlags::NOFOLLOW.bits() as i32)
         .open(path)
         .map_err(explain_symlink)?;
     let mut bytes = Vec::new();
@@ -248,7 +248,7 @@ pub fn read_no_follow(path: &Path) -> std::io::Result<Vec<u8>> {
 /// Gives the error of opening a symbolic link with `O_NOFOLLOW` (ELOOP) words a user
 /// understands.
 pub fn explain_symlink(e: std::io::Error) -> std::io::Error {
-    if e.raw_os_error() == Some(libc::ELOOP) {
+    if e.raw_os_error() == Some(rustix::io::Errno::LOOP.raw_os_error()) {
         std::io::Error::other("it is a symbolic link, which itsdem does not follow")
     } else {
         e

@@ -105,13 +105,12 @@ impl RunLock {
         let path = folder.lock_path();
         let expected = std::fs::symlink_metadata(&path)
             .with_context(|| format!("cannot inspect {}", path.display()))?;
-        // SAFETY: fstat only reads the descriptor's metadata into the buffer; an fd that is
-        // not open gives EBADF.
-        let mut stat: libc::stat = unsafe { std::mem::zeroed() };
-        if unsafe { libc::fstat(fd, &mut stat) } != 0 {
-            return Err(std::io::Error::last_os_error())
-                .with_context(|| format!("lock descriptor {fd} is not open"));
-        }
+        // SAFETY: the descriptor is only borrowed for one fstat, which reads its metadata;
+        // one that is not open gives EBADF.
+        let borrowed = unsafe { std::os::fd::BorrowedFd::borrow_raw(fd) };
+        let stat = rustix::fs::fstat(borrowed)
+            .map_err(std::io::Error::from)
+            .with_context(|| format!("lock descriptor {fd} is not open"))?;
         if stat.st_dev != expected.dev() || stat.st_ino != expected.ino() {
             bail!("descriptor {fd} is not the lock {}", path.display());
         }
@@ -131,7 +130,9 @@ impl RunLock {
     }
 }
 
-/// The `struct flock` for a write lock of the whole file (or a test of one).
+/// The `struct flock` for a write lock of the whole file (or a test of one). The lock is an
+/// open-file-description lock (`F_OFD_SETLK`), which belongs to the descriptor and so passes
+/// to the daemon with it; rustix offers only process-associated `fcntl` locks, hence libc.
 fn whole_file(kind: libc::c_int) -> libc::flock {
     // SAFETY: flock is plain data; all zero is a valid value (start 0, length 0: the whole
     // file; pid 0 as OFD locks require).
@@ -160,7 +161,7 @@ fn set_lock(file: &File) -> Result<bool> {
 /// Opens a run file without following a symbolic link in its place.
 fn open_no_follow(options: &mut OpenOptions, path: &Path) -> Result<File> {
     options
-        .custom_flags(libc::O_NOFOLLOW)
+        .custom_flags(rustix::fs::OFlags::NOFOLLOW.bits() as i32)
         .open(path)
         .map_err(crate::daemon::checkpoint::explain_symlink)
         .with_context(|| format!("cannot open {}", path.display()))

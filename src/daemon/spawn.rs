@@ -42,13 +42,14 @@ pub fn detach(folder: &RunFolder, extra: &[OsString], lock: RunLock) -> Result<S
         .stderr(Stdio::null())
         .current_dir("/");
     // SAFETY: runs in the forked child before exec; setsid and fcntl are async-signal-safe
-    // and the closure allocates nothing. Clearing FD_CLOEXEC keeps the lock's descriptor
-    // (same number) open across exec.
+    // and the closure allocates nothing. The lock's descriptor is open (the parent drops it
+    // only after the spawn), so borrowing it for the call is sound; clearing FD_CLOEXEC keeps
+    // it (same number) open across exec.
     unsafe {
         command.pre_exec(move || {
-            if libc::setsid() == -1 || libc::fcntl(fd, libc::F_SETFD, 0) == -1 {
-                return Err(std::io::Error::last_os_error());
-            }
+            rustix::process::setsid()?;
+            let lock = std::os::fd::BorrowedFd::borrow_raw(fd);
+            rustix::io::fcntl_setfd(lock, rustix::io::FdFlags::empty())?;
             Ok(())
         });
     }
