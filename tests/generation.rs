@@ -24,7 +24,10 @@ fn lattice_fills_the_circle_with_the_expected_count() {
 
 #[test]
 fn full_size_specimen_has_the_papers_disc_count_and_fractions() {
-    let config = itsdem::config::Config::load(&common::repo_path("configs/mdc19.toml")).unwrap();
+    let mut config =
+        itsdem::config::Config::load(&common::repo_path("configs/mdc19.toml")).unwrap();
+    // The paper's discretisation: 1.5 mm discs.
+    config.specimen.disc_diameter_mm = 1.5;
     let params = config.to_params();
     let s = generate(&params, 1).unwrap();
     // The paper's 4180 elements: the lattice plus the strips, before voids are taken out.
@@ -129,4 +132,67 @@ fn a_particles_discs_are_numbered_together_and_everything_else_in_lattice_order(
         .collect();
     assert!(firsts.windows(2).all(|w| w[0] < w[1]));
     assert!(s.particles > 30, "the test needs many particles");
+}
+
+/// Mean size (in discs) of the clusters of neighbouring void sites of a specimen.
+fn mean_void_cluster(config: &itsdem::config::Config) -> f64 {
+    let params = config.to_params();
+    let s = generate(&params, 3).unwrap();
+    let d = params.specimen.disc_diameter_m;
+    let sites = hex_lattice(params.specimen.diameter_m / 2.0, d);
+    let taken: std::collections::HashSet<(i64, i64)> = s
+        .positions
+        .iter()
+        .map(|p| {
+            (
+                (p.x / d * 4.0).round() as i64,
+                (p.y / d * 4.0).round() as i64,
+            )
+        })
+        .collect();
+    let voids: Vec<_> = sites
+        .iter()
+        .filter(|p| {
+            !taken.contains(&(
+                (p.x / d * 4.0).round() as i64,
+                (p.y / d * 4.0).round() as i64,
+            ))
+        })
+        .copied()
+        .collect();
+    let mut cluster = vec![usize::MAX; voids.len()];
+    let mut clusters = 0;
+    for start in 0..voids.len() {
+        if cluster[start] != usize::MAX {
+            continue;
+        }
+        let mut stack = vec![start];
+        cluster[start] = clusters;
+        while let Some(k) = stack.pop() {
+            for (m, q) in voids.iter().enumerate() {
+                if cluster[m] == usize::MAX && q.distance(voids[k]) < 1.01 * d {
+                    cluster[m] = clusters;
+                    stack.push(m);
+                }
+            }
+        }
+        clusters += 1;
+    }
+    voids.len() as f64 / clusters as f64
+}
+
+#[test]
+fn air_voids_are_pores_of_their_own_size_at_any_disc_size() {
+    let mut config = common::smoke_config();
+    config.specimen.aggregate_min_size_mm = 1000.0;
+    config.specimen.air_voids_pct = 3.0;
+    config.specimen.void_diameter_mm = 1.5;
+    // 1.5 mm pores on 1.5 mm discs: one disc each, bar the odd pair of neighbours.
+    config.specimen.disc_diameter_mm = 1.5;
+    let coarse = mean_void_cluster(&config);
+    assert!(coarse < 1.3, "{coarse}");
+    // On 0.5 mm discs a pore covers π 0.75² / ((√3/2) 0.5²) = 8.2 discs on average.
+    config.specimen.disc_diameter_mm = 0.5;
+    let fine = mean_void_cluster(&config);
+    assert!((6.0..12.0).contains(&fine), "{fine}");
 }
