@@ -288,6 +288,33 @@ fn summary_md_states_the_its_and_the_broken_bonds() {
         "{md}"
     );
     assert!(md.contains("[crack_map.svg](crack_map.svg)"), "{md}");
+    // The post-peak figures and the crack, as summary.json has them.
+    let pp = &run.summary.post_peak;
+    let ratio = |r: Option<f64>| format!("{:.2}", r.expect("the smoke run passes 65 %"));
+    assert!(
+        md.contains(&format!(
+            "| {} | {} | {} | {:.1} % of the peak |",
+            ratio(pp.ratio_85),
+            ratio(pp.ratio_75),
+            ratio(pp.ratio_65),
+            100.0 * pp.largest_recovery
+        )),
+        "{md}"
+    );
+    let crack = &run.summary.crack;
+    assert!(crack.broken_links > 0);
+    assert!(
+        md.contains(&format!(
+            "- {} broken links, {:.0} % of them within D/4",
+            crack.broken_links,
+            100.0 * crack.share_within_quarter_diameter
+        )),
+        "{md}"
+    );
+    assert!(
+        md.contains(&format!("{} of 10", crack.tenths_crossed)),
+        "{md}"
+    );
 }
 
 #[test]
