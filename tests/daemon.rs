@@ -165,14 +165,14 @@ fn checkpoints(root: &Path, name: &str) -> Vec<PathBuf> {
 /// at a random moment and compared with [`reference`]: it lasts long enough (several
 /// seconds) for the damage to land before the run ends.
 fn steady() -> &'static Path {
-    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
-    let dir = DIR.get_or_init(|| {
-        let dir = tempfile::tempdir().unwrap();
-        common::slow_smoke_config(dir.path(), 4.0);
-        dir
-    });
-    static PATH: OnceLock<PathBuf> = OnceLock::new();
-    PATH.get_or_init(|| dir.path().join("slow.toml"))
+    static CONFIG: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    &CONFIG
+        .get_or_init(|| {
+            let dir = tempfile::tempdir().unwrap();
+            let path = common::slow_smoke_config(dir.path(), 4.0);
+            (dir, path)
+        })
+        .1
 }
 
 /// The uninterrupted run of [`steady`], simulated once.

@@ -11,9 +11,7 @@ use itsdem::model::Simulation;
 
 fn run_to_end(config: &Config, seed: u64) -> Simulation {
     let mut sim = Simulation::new(&config.to_params(), seed).unwrap();
-    while !sim.is_finished() {
-        sim.advance(5_000);
-    }
+    sim.advance(u64::MAX);
     sim
 }
 

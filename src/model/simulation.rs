@@ -1575,13 +1575,22 @@ mod tests {
     use super::*;
     use crate::config::Config;
 
-    /// The specimen of the shipped config `name` (e.g. "smoke.toml"), at rest.
-    fn shipped(name: &str) -> Simulation {
+    /// The shipped config `name` (e.g. "smoke.toml").
+    fn shipped_config(name: &str) -> Config {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("configs")
             .join(name);
-        let config = Config::load(&path).unwrap();
+        Config::load(&path).unwrap()
+    }
+
+    /// The specimen of `config`, at rest.
+    fn built(config: &Config) -> Simulation {
         Simulation::new(&config.to_params(), config.seed).unwrap()
+    }
+
+    /// The specimen of the shipped config `name`, at rest.
+    fn shipped(name: &str) -> Simulation {
+        built(&shipped_config(name))
     }
 
     fn smoke() -> Simulation {
@@ -1648,10 +1657,9 @@ mod tests {
     fn each_pair_chunk_of_the_pass_advances_its_own_pairs_into_their_own_slots() {
         // The default specimen with aggregate particles down to 2 mm, which touch each other
         // often enough for several chunks of contacts as well as of links.
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/mdc19.toml");
-        let mut config = Config::load(&path).unwrap();
+        let mut config = shipped_config("mdc19.toml");
         config.specimen.aggregate_min_size_mm = 2.0;
-        let mut sim = Simulation::new(&config.to_params(), config.seed).unwrap();
+        let mut sim = built(&config);
         sim.advance(300);
         // A step that starts with a contact rebuild would change the pairs under test.
         for _ in 0..100 {
