@@ -323,3 +323,121 @@ fn with_burgers_compression_a_damaged_link_cycled_through_closure_closes_its_ene
         "work {work}, accounted {out}"
     );
 }
+
+#[test]
+fn with_burgers_compression_a_broken_link_pushed_back_together_pushes_with_the_burgers_element() {
+    let law = burgers_compression_law();
+    let dt = 1e-6;
+    let speed = 0.05;
+    let end = 1.2 * law.bond.dnc;
+    let pull = (end / (speed * dt)).ceil() as usize;
+    let mut link = Link::new(0, 1, LinkKind::MasticMastic);
+    let mut ledger = StepDissipation::default();
+    // A second computation: a fresh Burgers element fed the closure increments of the steps
+    // at which the broken faces touch.
+    let mut element = itsdem::model::contact::burgers::BurgersState::default();
+    let (mut opening, mut work, mut last_force, mut deepest) = (0.0, 0.0, 0.0, 0.0_f64);
+    for k in 0..pull + pull / 10 + pull {
+        let v = if k < pull { speed } else { -speed };
+        let next = opening + v * dt;
+        let positions = [DVec2::ZERO, DVec2::new(2.0 * R + next, 0.0)];
+        let velocities = [DVec2::ZERO, DVec2::new(v, 0.0)];
+        let kin = two_discs(&positions, &velocities, &[0.0; 2], dt);
+        let f = link.advance(&law, &kin, &mut ledger).force.x;
+        work += 0.5 * (last_force + f) * (next - opening);
+        if next < 0.0 {
+            law.burgers_normal.advance(&mut element, next - opening);
+            let expected = element.force.min(0.0);
+            assert!(
+                (f - expected).abs() <= 1e-9 * expected.abs().max(1e-9),
+                "{f} vs {expected}"
+            );
+            deepest = deepest.min(f);
+        }
+        last_force = f;
+        opening = next;
+    }
+    assert!(link.damage.is_broken());
+    // The faces were pressed, and far more softly than the bond's spring would push.
+    let spring = law.bond.k_n * opening;
+    assert!(
+        deepest < 0.0 && deepest > 0.75 * spring,
+        "{deepest} vs {spring}"
+    );
+    let out = link.stored_energy(&law)
+        + ledger.viscous
+        + ledger.fracture
+        + ledger.damping
+        + ledger.friction;
+    assert!(
+        (work - out).abs() < 0.01 * work,
+        "work {work}, accounted {out}"
+    );
+}
+
+#[test]
+fn with_burgers_compression_the_shear_strength_grows_with_the_burgers_push_and_survives_breakage() {
+    let mut law = burgers_compression_law();
+    law.bond = law.bond.with_compression_friction(law.friction);
+    let dt = 1e-6;
+    let squeeze = -2e-6;
+    let mut link = Link::new(0, 1, LinkKind::MasticMastic);
+    let mut ledger = StepDissipation::default();
+    let at = |slip_speed: f64| {
+        (
+            [DVec2::ZERO, DVec2::new(2.0 * R + squeeze, 0.0)],
+            [DVec2::ZERO, DVec2::new(0.0, slip_speed)],
+        )
+    };
+    // Squeezed, then held while the element relaxes (τ1 = 2.7 ms).
+    let (positions, velocities) = at(0.0);
+    for _ in 0..5000 {
+        let kin = two_discs(&positions, &velocities, &[0.0; 2], dt);
+        link.advance(&law, &kin, &mut ledger);
+    }
+    let relaxed = -link.burgers_normal.force;
+    assert!(relaxed > 0.0 && relaxed < 0.5 * law.bond.k_n * -squeeze);
+    // Then sheared fast: the damage starts where F_s = F_s,max + μ F_c with F_c the
+    // element's relaxed push, not the bond spring's k_n ⟨−δ_n⟩.
+    let fs_max = law.bond.k_s * law.bond.ds0;
+    let (mut onset, mut pushes) = (None, Vec::new());
+    let (positions, velocities) = at(0.5);
+    let mut slip = 0.0;
+    for _ in 0..200_000 {
+        let before = slip;
+        slip = link.slip + 0.5 * dt;
+        let kin = two_discs(&positions, &velocities, &[0.0; 2], dt);
+        let f = link.advance(&law, &kin, &mut ledger);
+        pushes.push(f.force.x);
+        if onset.is_none() && link.damage.damage() > 0.0 {
+            let threshold =
+                law.bond.ds0 * (1.0 + law.friction * -link.burgers_normal.force / fs_max);
+            onset = Some((before, slip, threshold));
+        }
+        if link.damage.is_broken() {
+            break;
+        }
+    }
+    let (before, after, threshold) = onset.expect("the bond must start to fail in shear");
+    assert!(
+        before <= threshold && threshold <= after,
+        "{before} {threshold} {after}"
+    );
+    let elastic = law.bond.ds0 * (1.0 + law.friction * law.bond.k_n * -squeeze / fs_max);
+    let gain = |slip: f64| slip / law.bond.ds0 - 1.0;
+    assert!(
+        gain(threshold) < 0.5 * gain(elastic),
+        "{threshold} vs {elastic}"
+    );
+    // Broken in shear while pressed, the faces keep pushing through the same element.
+    assert!(link.damage.is_broken());
+    let kin = two_discs(&positions, &velocities, &[0.0; 2], dt);
+    pushes.push(link.advance(&law, &kin, &mut ledger).force.x);
+    let pressed = pushes[pushes.len() - 3];
+    for &push in &pushes[pushes.len() - 2..] {
+        assert!(
+            pressed < 0.0 && (push - pressed).abs() < 0.05 * pressed.abs(),
+            "{pressed} → {push}"
+        );
+    }
+}

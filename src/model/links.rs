@@ -57,6 +57,18 @@ impl LinkLaw {
         self.bond.k_n + self.burgers_normal.step_stiffness()
     }
 
+    /// The compressive force on an intact link over `k_n` (m), which confines its shear
+    /// strength: `⟨−δ_n⟩`, or with `bond_compression = "burgers"` the compressive force of
+    /// the normal Burgers element `f_B`, which then carries the compression alone.
+    #[inline]
+    pub fn pressed(&self, opening: f64, burgers_force: f64) -> f64 {
+        if self.bond.compression == BondCompression::Burgers && opening < 0.0 {
+            (-burgers_force).max(0.0) / self.bond.k_n
+        } else {
+            (-opening).max(0.0)
+        }
+    }
+
     /// The share of the normal and shear Burgers forces that a bond with this damage
     /// transmits: `(1 − D_n, 1 − D_s)` when the element softens with the bond, else `(1, 1)`.
     /// With `bond_compression = "burgers"` the whole section carries the normal Burgers
@@ -160,14 +172,19 @@ impl Link {
             BondStatus::Intact => {
                 self.slip += d_slip;
                 let damage_before = self.damage;
-                let bond = law.bond.evaluate(&mut self.damage, opening, self.slip);
-                ledger.fracture += bond.dissipated;
                 let losses = law.burgers_normal.advance_with(
                     &law.burgers_shear,
                     &mut self.burgers_normal,
                     &mut self.burgers_shear,
                     DVec2::new(d_opening, d_slip),
                 );
+                let bond = law.bond.evaluate_pressed(
+                    &mut self.damage,
+                    opening,
+                    self.slip,
+                    law.pressed(opening, self.burgers_normal.force),
+                );
+                ledger.fracture += bond.dissipated;
                 let (keep_n, keep_s) = law.burgers_section(&self.damage, opening);
                 ledger.viscous += keep_n * losses.x;
                 ledger.viscous += keep_s * losses.y;
@@ -182,7 +199,7 @@ impl Link {
                 }
                 if self.damage.is_broken() {
                     self.break_bond(law, ledger, (keep_n, keep_s));
-                    (0.0, 0.0)
+                    (self.broken_push(law), 0.0)
                 } else {
                     (
                         bond.normal + keep_n * self.burgers_normal.force,
@@ -210,9 +227,11 @@ impl Link {
         }
     }
 
-    /// A broken link pressed together: bond stiffness (plus the normal Burgers element when
-    /// it does not soften with damage) in compression, a shear spring capped by Coulomb
-    /// friction.
+    /// A broken link pressed together: in compression the bond's stiffness, plus the normal
+    /// Burgers element when it does not soften with damage, or with `bond_compression =
+    /// "burgers"` the normal Burgers element alone, as for an intact link (the mastic of a
+    /// closed crack creeps like the rest; once the element no longer pushes, the faces count
+    /// as apart); a shear spring capped by Coulomb friction.
     fn contact_forces(
         &mut self,
         law: &LinkLaw,
@@ -220,12 +239,20 @@ impl Link {
         d_slip: f64,
         ledger: &mut StepDissipation,
     ) -> (f64, f64) {
-        if law.burgers_damage == BurgersDamage::Unaffected {
+        let burgers_only = law.bond.compression == BondCompression::Burgers;
+        if burgers_only || law.burgers_damage == BurgersDamage::Unaffected {
             ledger.viscous += law
                 .burgers_normal
                 .advance(&mut self.burgers_normal, d_opening);
         }
-        let normal = (law.bond.k_n * self.opening + self.burgers_normal.force).min(0.0);
+        if burgers_only && self.burgers_normal.force >= 0.0 {
+            // The faces no longer push: the mastic between them has flowed, and the contact
+            // starts afresh from where they are if they close again.
+            self.separate(law, ledger);
+            return (0.0, 0.0);
+        }
+        let spring = if burgers_only { 0.0 } else { law.bond.k_n };
+        let normal = (spring * self.opening + self.burgers_normal.force).min(0.0);
         let k_s = law.bond.k_s;
         let trial = self.slip + d_slip;
         let cap = law.friction * (-normal) / k_s;
@@ -248,6 +275,18 @@ impl Link {
         self.slip = 0.0;
     }
 
+    /// The normal force of a link in the step it breaks: with `bond_compression = "burgers"`
+    /// a link broken while pressed goes on pushing through its normal element; otherwise
+    /// nothing until the next step finds its faces apart or in contact.
+    #[inline]
+    fn broken_push(&self, law: &LinkLaw) -> f64 {
+        if law.bond.compression == BondCompression::Burgers && self.opening < 0.0 {
+            self.burgers_normal.force.min(0.0)
+        } else {
+            0.0
+        }
+    }
+
     /// The bond reached D = 1: its Burgers elements release the stored energy of the
     /// section they still transmitted (`keep`, normal and shear).
     fn break_bond(&mut self, law: &LinkLaw, ledger: &mut StepDissipation, keep: (f64, f64)) {
@@ -265,9 +304,17 @@ impl Link {
             }
             (LinkKind::MasticAggregate, FailureMode::Shear) => counts.mastic_aggregate_shear += 1,
         }
-        ledger.fracture += keep.0 * law.burgers_normal.stored_energy(&self.burgers_normal)
-            + keep.1 * law.burgers_shear.stored_energy(&self.burgers_shear);
-        self.burgers_normal = BurgersState::default();
+        // With `bond_compression = "burgers"` a bond that breaks while pressed keeps its
+        // compressed normal element: the faces stay in contact through the same mastic.
+        let still_pressed = law.bond.compression == BondCompression::Burgers && self.opening < 0.0;
+        let shear_stored = keep.1 * law.burgers_shear.stored_energy(&self.burgers_shear);
+        if still_pressed {
+            ledger.fracture += shear_stored;
+        } else {
+            ledger.fracture +=
+                keep.0 * law.burgers_normal.stored_energy(&self.burgers_normal) + shear_stored;
+            self.burgers_normal = BurgersState::default();
+        }
         self.burgers_shear = BurgersState::default();
         // A bond that fails in compression-shear keeps touching: its contact starts afresh.
         // With damaged compression the closed faces regain the full stiffness they had lost,
@@ -289,7 +336,12 @@ impl Link {
                     + keep_s * law.burgers_shear.stored_energy(&self.burgers_shear)
             }
             _ if self.opening < 0.0 => {
-                0.5 * law.bond.k_n * self.opening * self.opening
+                let spring = if law.bond.compression == BondCompression::Burgers {
+                    0.0
+                } else {
+                    law.bond.k_n
+                };
+                0.5 * spring * self.opening * self.opening
                     + law.burgers_normal.stored_energy(&self.burgers_normal)
                     + 0.5 * law.bond.k_s * self.slip * self.slip
             }

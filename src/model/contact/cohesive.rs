@@ -14,7 +14,8 @@
 //! [`MixedMode::Independent`] keeps a damage per mode and breaks the bond when either is 1.
 //!
 //! Pressure-dependent shear strength (optional, [`CohesiveLaw::with_compression_friction`]):
-//! under a compressive bond force `F_c = k_n ⟨−δ_n⟩` the shear onset and final slips grow by
+//! under a compressive force `F_c` on the link (`k_n ⟨−δ_n⟩` when the bond carries the
+//! compression, the Burgers element's force when it does) the shear onset and final slips grow by
 //! the factor `1 + μ F_c / F_s,max`, so the shear strength is the Mohr–Coulomb
 //! `F_s,max + μ F_c` and the softening branch keeps its shape.
 //!
@@ -136,9 +137,24 @@ impl CohesiveLaw {
     /// Evaluates the bond at normal opening `dn` and shear slip `ds` (m), updating its damage.
     #[inline]
     pub fn evaluate(&self, state: &mut BondDamage, dn: f64, ds: f64) -> BondForces {
+        self.evaluate_pressed(state, dn, ds, (-dn).max(0.0))
+    }
+
+    /// [`Self::evaluate`] with the confinement of the shear strength given as `pressed` (m),
+    /// the compressive force on the link over `k_n`: `⟨−δ_n⟩` when the bond itself carries
+    /// the compression, the transmitted compressive force over `k_n` when another element
+    /// does ([`BondCompression::Burgers`]).
+    #[inline]
+    pub fn evaluate_pressed(
+        &self,
+        state: &mut BondDamage,
+        dn: f64,
+        ds: f64,
+        pressed: f64,
+    ) -> BondForces {
         let tension = dn.max(0.0);
         let a_n = tension * self.inv_dn0;
-        let confinement = 1.0 + self.shear_confinement * (-dn).max(0.0);
+        let confinement = 1.0 + self.shear_confinement * pressed;
         let a_s = ds.abs() * self.inv_ds0 / confinement;
         let (old_n, old_s) = (state.damage_n, state.damage_s);
         match self.mixed_mode {
