@@ -334,7 +334,7 @@ fn with_burgers_compression_a_broken_link_pushed_back_together_pushes_with_the_b
     let mut link = Link::new(0, 1, LinkKind::MasticMastic);
     let mut ledger = StepDissipation::default();
     // A second computation: a fresh Burgers element fed the closure increments of the steps
-    // at which the broken faces touch.
+    // at which the broken faces touch, over the share of the section they have closed.
     let mut element = itsdem::model::contact::burgers::BurgersState::default();
     let (mut opening, mut work, mut last_force, mut deepest) = (0.0, 0.0, 0.0, 0.0_f64);
     for k in 0..pull + pull / 10 + pull {
@@ -347,7 +347,9 @@ fn with_burgers_compression_a_broken_link_pushed_back_together_pushes_with_the_b
         work += 0.5 * (last_force + f) * (next - opening);
         if next < 0.0 {
             law.burgers_normal.advance(&mut element, next - opening);
-            let expected = element.force.min(0.0);
+            // The faces regain their section over the bond's onset opening.
+            let closed = (-next / law.bond.dn0).min(1.0);
+            let expected = closed * element.force.min(0.0);
             assert!(
                 (f - expected).abs() <= 1e-9 * expected.abs().max(1e-9),
                 "{f} vs {expected}"

@@ -58,21 +58,38 @@ impl LinkLaw {
     }
 
     /// The compressive force on an intact link over `k_n` (m), which confines its shear
-    /// strength: `⟨−δ_n⟩`, or with `bond_compression = "burgers"` the compressive force of
-    /// the normal Burgers element `f_B`, which then carries the compression alone.
+    /// strength: `⟨−δ_n⟩`, or with `bond_compression = "burgers"` the compressive force the
+    /// normal Burgers element transmits (its force `f_B` times the section of
+    /// [`Self::burgers_section`] at the damage before this step), which then carries the
+    /// compression alone.
     #[inline]
-    pub fn pressed(&self, opening: f64, burgers_force: f64) -> f64 {
+    pub fn pressed(&self, damage: &BondDamage, opening: f64, burgers_force: f64) -> f64 {
         if self.bond.compression == BondCompression::Burgers && opening < 0.0 {
-            (-burgers_force).max(0.0) / self.bond.k_n
+            let (share, _) = self.burgers_section(damage, opening);
+            (-share * burgers_force).max(0.0) / self.bond.k_n
         } else {
             (-opening).max(0.0)
         }
     }
 
+    /// The share of the normal Burgers element that the faces of a broken link transmit at
+    /// `opening`: with `bond_compression = "burgers"` the closure of [`Self::burgers_section`]
+    /// at full damage, else the whole element.
+    #[inline]
+    pub fn closed_share(&self, opening: f64) -> f64 {
+        if self.bond.compression == BondCompression::Burgers {
+            self.bond.closure(opening)
+        } else {
+            1.0
+        }
+    }
+
     /// The share of the normal and shear Burgers forces that a bond with this damage
     /// transmits: `(1 − D_n, 1 − D_s)` when the element softens with the bond, else `(1, 1)`.
-    /// With `bond_compression = "burgers"` the whole section carries the normal Burgers
-    /// force in compression (`opening < 0`), where the bond carries nothing.
+    /// With `bond_compression = "burgers"` the faces of a damaged bridge close as the link is
+    /// pushed together: the normal share grows from `1 − D_n` at `δ_n = 0` to the whole section
+    /// at `δ_n = −δ_n0` (the bond's onset opening), linearly, so that the force stays a
+    /// continuous function of the opening.
     #[inline]
     pub fn burgers_section(&self, damage: &BondDamage, opening: f64) -> (f64, f64) {
         let (keep_n, keep_s) = match self.burgers_damage {
@@ -80,7 +97,8 @@ impl LinkLaw {
             BurgersDamage::Unaffected => (1.0, 1.0),
         };
         if self.bond.compression == BondCompression::Burgers && opening < 0.0 {
-            (1.0, keep_s)
+            let closed = self.bond.closure(opening);
+            (keep_n + (1.0 - keep_n) * closed, keep_s)
         } else {
             (keep_n, keep_s)
         }
@@ -182,7 +200,7 @@ impl Link {
                     &mut self.damage,
                     opening,
                     self.slip,
-                    law.pressed(opening, self.burgers_normal.force),
+                    law.pressed(&damage_before, opening, self.burgers_normal.force),
                 );
                 ledger.fracture += bond.dissipated;
                 let (keep_n, keep_s) = law.burgers_section(&self.damage, opening);
@@ -209,9 +227,9 @@ impl Link {
             }
             BondStatus::BrokenTension | BondStatus::BrokenShear => {
                 if opening < 0.0 {
-                    self.contact_forces(law, d_opening, d_slip, ledger)
+                    self.contact_forces(law, d_opening, d_slip, previous_opening, ledger)
                 } else {
-                    self.separate(law, ledger);
+                    self.separate(law, previous_opening, ledger);
                     return PairForce::default();
                 }
             }
@@ -229,30 +247,46 @@ impl Link {
 
     /// A broken link pressed together: in compression the bond's stiffness, plus the normal
     /// Burgers element when it does not soften with damage, or with `bond_compression =
-    /// "burgers"` the normal Burgers element alone, as for an intact link (the mastic of a
-    /// closed crack creeps like the rest; once the element no longer pushes, the faces count
-    /// as apart); a shear spring capped by Coulomb friction.
+    /// "burgers"` the normal Burgers element alone, over the section the closing faces have
+    /// regained ([`LinkLaw::closed_share`]), as for an intact link: the mastic of a closed
+    /// crack creeps like the rest, and once the element no longer pushes the faces count as
+    /// apart. A shear spring capped by Coulomb friction.
     fn contact_forces(
         &mut self,
         law: &LinkLaw,
         d_opening: f64,
         d_slip: f64,
+        previous_opening: f64,
         ledger: &mut StepDissipation,
     ) -> (f64, f64) {
         let burgers_only = law.bond.compression == BondCompression::Burgers;
-        if burgers_only || law.burgers_damage == BurgersDamage::Unaffected {
-            ledger.viscous += law
+        let normal = if burgers_only {
+            let loss = law
                 .burgers_normal
                 .advance(&mut self.burgers_normal, d_opening);
-        }
-        if burgers_only && self.burgers_normal.force >= 0.0 {
-            // The faces no longer push: the mastic between them has flowed, and the contact
-            // starts afresh from where they are if they close again.
-            self.separate(law, ledger);
-            return (0.0, 0.0);
-        }
-        let spring = if burgers_only { 0.0 } else { law.bond.k_n };
-        let normal = (spring * self.opening + self.burgers_normal.force).min(0.0);
+            let (before, share) = (
+                law.closed_share(previous_opening),
+                law.closed_share(self.opening),
+            );
+            if self.burgers_normal.force >= 0.0 {
+                // The faces no longer push: the mastic between them has flowed, and the
+                // contact starts afresh from where they are if they close again.
+                ledger.viscous += before * loss;
+                self.separate(law, previous_opening, ledger);
+                return (0.0, 0.0);
+            }
+            ledger.viscous += share * loss;
+            ledger.fracture +=
+                (before - share) * law.burgers_normal.stored_energy(&self.burgers_normal);
+            share * self.burgers_normal.force
+        } else {
+            if law.burgers_damage == BurgersDamage::Unaffected {
+                ledger.viscous += law
+                    .burgers_normal
+                    .advance(&mut self.burgers_normal, d_opening);
+            }
+            (law.bond.k_n * self.opening + self.burgers_normal.force).min(0.0)
+        };
         let k_s = law.bond.k_s;
         let trial = self.slip + d_slip;
         let cap = law.friction * (-normal) / k_s;
@@ -266,9 +300,12 @@ impl Link {
         (normal, k_s * self.slip)
     }
 
-    /// The broken link's faces part: the compression history is dropped.
-    fn separate(&mut self, law: &LinkLaw, ledger: &mut StepDissipation) {
-        ledger.viscous += law.burgers_normal.stored_energy(&self.burgers_normal);
+    /// The broken link's faces part: the compression history is dropped, with the energy
+    /// stored in the share of the normal element that the faces transmitted at
+    /// `previous_opening`.
+    fn separate(&mut self, law: &LinkLaw, previous_opening: f64, ledger: &mut StepDissipation) {
+        ledger.viscous += law.closed_share(previous_opening)
+            * law.burgers_normal.stored_energy(&self.burgers_normal);
         ledger.friction += 0.5 * law.bond.k_s * self.slip * self.slip;
         self.burgers_normal = BurgersState::default();
         self.burgers_shear = BurgersState::default();
@@ -281,7 +318,7 @@ impl Link {
     #[inline]
     fn broken_push(&self, law: &LinkLaw) -> f64 {
         if law.bond.compression == BondCompression::Burgers && self.opening < 0.0 {
-            self.burgers_normal.force.min(0.0)
+            (law.closed_share(self.opening) * self.burgers_normal.force).min(0.0)
         } else {
             0.0
         }
@@ -342,7 +379,8 @@ impl Link {
                     law.bond.k_n
                 };
                 0.5 * spring * self.opening * self.opening
-                    + law.burgers_normal.stored_energy(&self.burgers_normal)
+                    + law.closed_share(self.opening)
+                        * law.burgers_normal.stored_energy(&self.burgers_normal)
                     + 0.5 * law.bond.k_s * self.slip * self.slip
             }
             _ => 0.0,

@@ -217,6 +217,12 @@ impl CohesiveLaw {
         }
     }
 
+    /// How far a pressed bond's faces have closed: `⟨−δ_n⟩ / δ_n0`, at most 1.
+    #[inline]
+    pub fn closure(&self, dn: f64) -> f64 {
+        ((-dn) * self.inv_dn0).clamp(0.0, 1.0)
+    }
+
     /// Elastic energy stored in the bond at the given openings (J).
     #[inline]
     pub fn stored_energy(&self, state: &BondDamage, dn: f64, ds: f64) -> f64 {
