@@ -3,6 +3,7 @@
 mod common;
 
 use itsdem::model::measure::StopReason;
+use itsdem::model::params::BondCompression;
 use itsdem::model::Simulation;
 
 #[test]
@@ -25,6 +26,26 @@ fn ledger_closes_within_one_percent_on_the_smoke_test() {
     let last = sim.history().last().unwrap();
     assert!(last.load_top_n < 0.1 * sim.peak().load_n);
     assert!(last.step > sim.peak().step);
+}
+
+#[test]
+fn ledger_closes_when_the_burgers_element_alone_carries_compression() {
+    // The paper's split, with the viscosities read in MPa·s: half the work goes into the
+    // dashpots, and links cross between tension and compression all the time. A force that
+    // jumped at the crossing lost 1.1 % of the work here; the closing section keeps it within
+    // a few parts in ten thousand.
+    let mut config = common::smoke_config();
+    config.model.bond_compression = BondCompression::Burgers;
+    config.burgers.eta1_kpa_s *= 1000.0;
+    config.burgers.eta2_kpa_s *= 1000.0;
+    let params = config.to_params();
+    let mut sim = Simulation::new(&params, 2).unwrap();
+    sim.advance(u64::MAX);
+    assert_eq!(sim.stop_reason(), Some(StopReason::PostPeak10Pct));
+    let e = sim.energy_report();
+    assert!(e.viscous_j > 0.3 * e.work_in_j, "{e:?}");
+    assert!(sim.broken().total() > 0);
+    assert!(e.balance_error < 0.002, "{e:?}");
 }
 
 #[test]
