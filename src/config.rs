@@ -8,13 +8,14 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-/// The lab tests a config can choose (`[test] kind`), defined with the model's parameters.
-pub use crate::model::params::TestKind;
 use crate::model::params::{
     BondCompression, BurgersDamage, BurgersParams, ElasticParams, FractureParams, LoadingParams,
     MasticSteelLaw, MixedMode, ModelParams, NumericsParams, ResilientModulusParams, ScbParams,
     ShearStrength, SpecimenParams, StiffnessReading, TestParams,
 };
+/// The lab tests a config can choose (`[test] kind`) and semi-circular bending's supports
+/// (`[test.scb] supports`), defined with the model's parameters.
+pub use crate::model::params::{ScbSupports, TestKind};
 
 /// An error in a configuration file, naming the file, the field and the problem.
 #[derive(Debug, thiserror::Error)]
@@ -400,11 +401,18 @@ pub struct ScbConfig {
     pub support_span_mm: f64,
     /// Diameter of the support rollers and of the loading head (mm); TP 124: 25.
     pub roller_diameter_mm: f64,
-    /// Coulomb friction coefficient between the rollers and the specimen (default 0.1). The
-    /// laboratory's rollers turn; itsdem's are rigid and slide instead, so a low friction
-    /// stands for their rolling resistance and holds the specimen against sliding sideways.
+    /// Coulomb friction coefficient between the rollers and the specimen (default 0.1). On
+    /// turning supports it is the grip that makes them roll and, with the loading head's, what
+    /// holds the half disc against sliding sideways; on fixed supports the flat face slides on
+    /// the rollers against it.
     #[serde(default = "default_roller_friction")]
     pub roller_friction_coefficient: f64,
+    /// How the two support rollers are mounted: "turning" (the default: each turns freely on
+    /// a fixed axle, as TP 124's supports do, so the flat face rolls on them as the half disc
+    /// bends) or "fixed" (held still: the flat face slides on them). The loading head is
+    /// driven down without turning either way, as TP 124's loading rod is.
+    #[serde(default)]
+    pub supports: ScbSupports,
 }
 
 fn default_roller_friction() -> f64 {
@@ -958,6 +966,7 @@ impl Config {
                     support_span_m: scb.support_span_mm * MM,
                     roller_diameter_m: scb.roller_diameter_mm * MM,
                     roller_friction: scb.roller_friction_coefficient,
+                    supports: scb.supports,
                 }),
                 (Some(rm), _) if self.test.kind == TestKind::ResilientModulus => {
                     let s = &self.specimen;

@@ -1,11 +1,12 @@
-//! Semi-circular bending: the notched half disc and its rollers, equilibrium and symmetry of
-//! the rig, the crack from the notch tip to the loading head, snapshot and restore, the
-//! figures against history.csv, and bad test configs.
+//! Semi-circular bending: the notched half disc and its rollers, the supports turning on their
+//! axles, equilibrium and symmetry of the rig, the crack from the notch tip to the loading
+//! head, snapshot and restore, the figures against history.csv and in `status` and `ls`, and
+//! bad test configs.
 
 mod common;
 
 use glam::DVec2;
-use itsdem::config::{Config, ScbConfig, TestConfig, TestKind};
+use itsdem::config::{Config, ScbConfig, ScbSupports, TestConfig, TestKind};
 use itsdem::model::material::Material;
 use itsdem::model::measure::{StopReason, Summary};
 use itsdem::model::specimen::generate;
@@ -26,6 +27,7 @@ fn scb_config(friction: f64) -> Config {
             support_span_mm: SPAN_MM,
             roller_diameter_mm: 10.0,
             roller_friction_coefficient: friction,
+            supports: ScbSupports::Turning,
         }),
         ..TestConfig::default()
     };
@@ -120,6 +122,132 @@ fn the_half_disc_has_its_notch_and_rollers_that_touch_without_overlap() {
             if k == 0 { above } else { below },
             "fixture {k} is misplaced"
         );
+    }
+}
+
+/// The scaled mass (kg) of one steel disc of `config`: a lattice cell of steel in the slice.
+fn steel_disc_mass(config: &Config) -> f64 {
+    let d = config.specimen.disc_diameter_mm * 1e-3;
+    let cell_area = d * d * 3f64.sqrt() / 2.0;
+    config.steel.density_kg_m3
+        * cell_area
+        * config.specimen.thickness_mm
+        * 1e-3
+        * config.model.mass_scale
+}
+
+#[test]
+fn a_turning_support_turns_on_its_fixed_axle_with_the_inertia_of_its_steel_discs() {
+    let config = mastic_scb();
+    let params = config.to_params();
+    let specimen = generate(&params, 1).unwrap();
+    let axles = specimen.fixture_axles.clone();
+    let supports = [specimen.fixtures[1].clone(), specimen.fixtures[2].clone()];
+    let mut sim = Simulation::from_specimen(&params, 1, specimen);
+    let bodies = sim.test().fixture_bodies();
+    assert_eq!(axles[0], None, "the loading head does not turn");
+    assert_eq!(sim.engine().body_properties(bodies[0]).inv_inertia, 0.0);
+
+    // By hand: N steel discs of mass m and radius r, their centres on a circle of radius R
+    // about the axle, have I = N m (r²/2 + R²) about it.
+    let d = config.specimen.disc_diameter_mm * 1e-3;
+    let r = 0.5 * d;
+    let roller_radius = 0.5 * config.test.scb.as_ref().unwrap().roller_diameter_mm * 1e-3;
+    let arc = roller_radius - r;
+    let m = steel_disc_mass(&config);
+    // The stiffest contact a roller disc can make with the specimen, at the force the engine
+    // sizes its time step for (four bond strengths).
+    let reference_force = 4.0
+        * config.fracture.sn_max_kpa
+        * 1e3
+        * config.model.bond_area_factor
+        * d
+        * config.specimen.thickness_mm
+        * 1e-3;
+    let laws = sim.laws();
+    let stiffest = [2, 4] // aggregate–steel, mastic–steel
+        .iter()
+        .map(|&k| laws.contact[k].hertz.stiffness_at_force(reference_force))
+        .fold(0.0, f64::max);
+    let axle_of = |k: usize| axles[k + 1].expect("a turning support has an axle");
+    for (k, discs) in supports.iter().enumerate() {
+        let props = *sim.engine().body_properties(bodies[k + 1]);
+        let by_hand = discs.len() as f64 * m * (0.5 * r * r + arc * arc);
+        assert!(
+            (props.inertia / by_hand - 1.0).abs() < 1e-12,
+            "support {k}: inertia {} against {by_hand} kg m²",
+            props.inertia
+        );
+        assert_eq!(props.inv_mass, 0.0, "support {k} translates");
+        assert_eq!(props.inv_inertia, 1.0 / props.inertia);
+        assert_eq!(sim.engine().body_state(bodies[k + 1]).position, axle_of(k));
+        // The time step resolves the roller's turning even if every one of its discs were
+        // pressed by the stiffest contact at the roller's face: ω² ≤ N k (R + r)² / I.
+        let turning_limit = (props.inertia
+            / (discs.len() as f64 * stiffest * roller_radius * roller_radius))
+            .sqrt();
+        assert!(
+            sim.dt() < params.numerics.time_step_safety * turning_limit,
+            "dt {} against the roller's {turning_limit} s",
+            sim.dt()
+        );
+    }
+
+    while !sim.is_finished() && sim.broken().total() == 0 {
+        sim.advance(500);
+    }
+    assert!(!sim.is_finished(), "the run ended before any bond broke");
+    let angles: Vec<f64> = (0..2)
+        .map(|k| sim.engine().body_state(bodies[k + 1]).angle)
+        .collect();
+    for (k, discs) in supports.iter().enumerate() {
+        assert_eq!(
+            sim.engine().body_state(bodies[k + 1]).position,
+            axle_of(k),
+            "support {k}'s axle moved"
+        );
+        for &i in discs {
+            let from_axle = sim.positions()[i as usize].distance(axle_of(k));
+            assert!(
+                (from_axle - arc).abs() < 1e-12 * arc,
+                "support {k}: disc {i} is {from_axle} m from the axle"
+            );
+        }
+    }
+    // The bending half disc's flat face spreads outward over both supports, so it rolls the
+    // left one anticlockwise and the right one clockwise, symmetrically in this homogeneous
+    // specimen.
+    assert!(
+        angles[0] > 0.0 && angles[1] < 0.0,
+        "support angles {angles:?} rad"
+    );
+    assert!(
+        (angles[0] + angles[1]).abs() < 0.1 * angles[0],
+        "support angles {angles:?} rad"
+    );
+
+    // Fixed supports neither move nor turn.
+    let mut fixed_config = mastic_scb();
+    fixed_config.test.scb.as_mut().unwrap().supports = ScbSupports::Fixed;
+    let fixed_params = fixed_config.to_params();
+    let fixed_specimen = generate(&fixed_params, 1).unwrap();
+    assert!(fixed_specimen.fixture_axles.iter().all(Option::is_none));
+    let mut fixed = Simulation::from_specimen(&fixed_params, 1, fixed_specimen);
+    let start: Vec<DVec2> = supports
+        .iter()
+        .flatten()
+        .map(|&i| fixed.positions()[i as usize])
+        .collect();
+    fixed.advance(3_000);
+    let end: Vec<DVec2> = supports
+        .iter()
+        .flatten()
+        .map(|&i| fixed.positions()[i as usize])
+        .collect();
+    assert_eq!(start, end);
+    for &b in &bodies[1..] {
+        assert_eq!(fixed.engine().body_properties(b).inv_inertia, 0.0);
+        assert_eq!(fixed.engine().body_state(b).angle, 0.0);
     }
 }
 
@@ -271,6 +399,98 @@ fn the_scb_figures_follow_from_history_csv_and_report_states_them() {
     assert!(md.contains("notch tip to loading head"), "{md}");
 }
 
+/// Runs the itsdem binary; its stdout, failing the test if it fails.
+fn itsdem_ok(args: &[&std::ffi::OsStr]) -> String {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_itsdem"))
+        .args(args)
+        .env_remove("ITSDEM_HOME")
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+#[test]
+fn status_and_ls_show_a_finished_bending_run_by_its_figures() {
+    let dir = tempfile::tempdir().unwrap();
+    let config_path = dir.path().join("scb.toml");
+    std::fs::write(&config_path, scb_config(0.1).to_toml()).unwrap();
+    let root = dir.path().join("runs");
+    let root_arg = root.as_os_str();
+    let os = |s: &'static str| std::ffi::OsStr::new(s);
+    itsdem_ok(&[
+        os("run"),
+        config_path.as_os_str(),
+        os("--name"),
+        os("scb"),
+        os("--threads"),
+        os("1"),
+        os("--foreground"),
+        os("--dir"),
+        root_arg,
+    ]);
+    let summary =
+        itsdem::output::read_summary(&root.join("scb").join(itsdem::output::SUMMARY_FILE)).unwrap();
+    let f = summary.scb.unwrap().figures.unwrap();
+
+    let json: serde_json::Value = serde_json::from_str(&itsdem_ok(&[
+        os("status"),
+        os("scb"),
+        os("--json"),
+        os("--dir"),
+        root_arg,
+    ]))
+    .unwrap();
+    assert_eq!(json["test"], "scb");
+    assert_eq!(json["state"], "finished");
+    assert!(json["its_kpa"].is_null(), "{json}");
+    assert_eq!(
+        json["scb"]["flexibility_index"].as_f64(),
+        Some(f.flexibility_index)
+    );
+    assert_eq!(json["scb"]["gf_j_m2"].as_f64(), Some(f.gf_j_m2));
+    assert_eq!(
+        json["scb"]["slope_n_per_mm"].as_f64(),
+        Some(f.slope_n_per_mm)
+    );
+    assert_eq!(json["scb"]["peak_load_n"].as_f64(), Some(f.peak_load_n));
+    let text = itsdem_ok(&[os("status"), os("scb"), os("--dir"), root_arg]);
+    assert!(
+        text.contains(&format!(
+            "  SCB           FI {:.2}, G_f {:.0} J/m², |m| {:.1} N/mm, peak {:.2} N",
+            f.flexibility_index, f.gf_j_m2, f.slope_n_per_mm, f.peak_load_n
+        )) && !text.contains("  ITS "),
+        "{text}"
+    );
+    let follow = itsdem_ok(&[
+        os("status"),
+        os("scb"),
+        os("--follow"),
+        os("--dir"),
+        root_arg,
+    ]);
+    assert!(
+        follow.contains(&format!(
+            " SCB FI {:.2} G_f {:.0} J/m²",
+            f.flexibility_index, f.gf_j_m2
+        )),
+        "{follow}"
+    );
+    let listed = itsdem_ok(&[os("ls"), os("--dir"), root_arg]);
+    let header = listed.lines().next().unwrap();
+    assert!(header.contains("ITS_KPA     FI CHECKPOINT"), "{listed}");
+    let line = listed.lines().find(|l| l.starts_with("scb ")).unwrap();
+    assert!(
+        line.contains(&format!(" - {:>6} ", format!("{:.2}", f.flexibility_index))),
+        "{listed}"
+    );
+}
+
 #[test]
 fn bad_scb_settings_are_named() {
     let section = |depth: f64, span: f64| {
@@ -299,6 +519,22 @@ fn bad_scb_settings_are_named() {
     );
     let unknown = common::config_error("[test]\nkind = \"four_point_bending\"\n");
     assert!(unknown.contains("four_point_bending"), "{unknown}");
+    let sliding = common::config_error(&(section(5.0, 24.0) + "supports = \"sliding\"\n"));
+    assert!(
+        sliding.contains("supports")
+            && sliding.contains("sliding")
+            && sliding.contains("turning")
+            && sliding.contains("fixed"),
+        "{sliding}"
+    );
+    // A config written before the supports could turn still loads, with turning supports.
+    let smoke = std::fs::read_to_string(common::repo_path("configs/smoke.toml")).unwrap();
+    let old = Config::from_toml(
+        &format!("{smoke}\n{}", section(5.0, 24.0)),
+        std::path::Path::new("old.toml"),
+    )
+    .unwrap();
+    assert_eq!(old.test.scb.unwrap().supports, ScbSupports::Turning);
 }
 
 #[test]

@@ -16,7 +16,11 @@
 //! | 4 | CRC-32 of all the header bytes before it |
 //! | payload | the simulation: bincode 2 (serde, standard configuration) |
 //!
-//! The payload codec belongs to the format version: another codec gets a new version.
+//! The payload codec belongs to the format version: another codec gets a new version, and so
+//! does a change of the run state's layout that a build of the same program version could
+//! meet, so that such a checkpoint is refused by its format rather than taken for damaged.
+//! Format 2: semi-circular bending's parameters hold how its supports are mounted (0.5.0
+//! wrote format 1).
 
 use std::path::{Path, PathBuf};
 
@@ -24,7 +28,7 @@ use crate::model::Simulation;
 use crate::output;
 
 pub const MAGIC: [u8; 8] = *b"ITSDEMCK";
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// Checkpoints kept per run.
 pub const KEEP: usize = 3;
 const PREFIX: &str = "checkpoint-";

@@ -12,7 +12,9 @@ use tokio::net::UnixStream;
 use crate::daemon::checkpoint;
 use crate::daemon::runfolder::{self, age_s, root, RunFolder};
 use crate::model::params::TestKind;
+use crate::model::post_peak::ScbFigures;
 use crate::model::view::Telemetry;
+use crate::output;
 use crate::protocol::{
     ClientMessage, Connection, LinkError, RunState, RunStatus, ServerMessage, PROTOCOL_VERSION,
 };
@@ -170,6 +172,10 @@ pub struct RunView {
     /// the first has ended); left out for other tests.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub resilient_modulus_mpa: Option<Option<f64>>,
+    /// A finished semi-circular bending run's figures from its summary.json (peak, G_f, |m|,
+    /// FI); left out for other runs, and for one whose load did not fall after its peak.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scb: Option<ScbFigures>,
     /// A resilient-modulus run's pulses that have ended; left out for other tests.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pulses_done: Option<u32>,
@@ -198,6 +204,7 @@ impl RunView {
         let t = status.map(|s| &s.telemetry);
         let pulses = t.and_then(|t| t.test.pulses());
         let resumable = matches!(state, RunState::CrashedResumable | RunState::Stopped);
+        let test = t.map_or(TestKind::Its, |t| t.test.kind());
         RunView {
             name: folder.name.clone(),
             folder: folder.dir.clone(),
@@ -211,8 +218,11 @@ impl RunView {
             load_n: t.map_or(0.0, |t| t.load_top_n),
             peak_load_n: t.map_or(0.0, |t| t.peak_load_n),
             its_kpa: t.and_then(its_so_far),
-            test: t.map_or(TestKind::Its, |t| t.test.kind()),
+            test,
             resilient_modulus_mpa: pulses.map(|p| p.modulus_mpa),
+            scb: (test == TestKind::Scb && state == RunState::Finished)
+                .then(|| finished_scb_figures(folder))
+                .flatten(),
             pulses_done: pulses.map(|p| p.pulses.len() as u32),
             pulses_planned: pulses.map(|p| p.planned),
             broken_bonds: t.map_or(0, |t| t.broken.total()),
@@ -228,6 +238,16 @@ impl RunView {
             stale: None,
         }
     }
+}
+
+/// The figures in the summary.json of a finished semi-circular bending run; None if it has
+/// none (the load did not fall after the peak) or it cannot be read: `ls` and `status` then
+/// show the run as one without them, and `itsdem report` says what is wrong with the file.
+fn finished_scb_figures(folder: &RunFolder) -> Option<ScbFigures> {
+    output::read_summary(&folder.dir.join(output::SUMMARY_FILE))
+        .ok()?
+        .scb?
+        .figures
 }
 
 /// The ITS a run's figures give: from the peak load so far, None before any load and for the
@@ -353,14 +373,19 @@ pub fn ls(args: LsArgs) -> Result<()> {
         say!("no runs in {}", root.display());
         return Ok(());
     }
-    // The modulus columns only when some run is a resilient-modulus test.
+    // The modulus columns only when some run is a resilient-modulus test, the flexibility
+    // index's only when some run is a semi-circular bending test.
     let moduli = views.iter().any(|v| v.test == TestKind::ResilientModulus);
-    let extra = |modulus: &str, pulses: &str| {
+    let bending = views.iter().any(|v| v.test == TestKind::Scb);
+    let extra = |modulus: &str, pulses: &str, fi: &str| {
+        let mut columns = String::new();
         if moduli {
-            format!(" {modulus:>9} {pulses:>7}")
-        } else {
-            String::new()
+            columns.push_str(&format!(" {modulus:>9} {pulses:>7}"));
         }
+        if bending {
+            columns.push_str(&format!(" {fi:>6}"));
+        }
+        columns
     };
     say!(
         "{:<24} {:<10} {:>6} {:<17} {:>9} {:>9} {:>9} {:>9}{} {:>10}",
@@ -372,10 +397,13 @@ pub fn ls(args: LsArgs) -> Result<()> {
         "LOAD_N",
         "PEAK_N",
         "ITS_KPA",
-        extra("M_R_MPA", "PULSES"),
+        extra("M_R_MPA", "PULSES", "FI"),
         "CHECKPOINT"
     );
     for v in &views {
+        let fi = v
+            .scb
+            .map_or_else(|| "-".into(), |f| format!("{:.2}", f.flexibility_index));
         let (its, modulus, pulses) = match v.test {
             TestKind::Its => (
                 v.its_kpa.map_or_else(|| "-".into(), |x| format!("{x:.1}")),
@@ -401,7 +429,7 @@ pub fn ls(args: LsArgs) -> Result<()> {
             v.load_n,
             v.peak_load_n,
             its,
-            extra(&modulus, &pulses),
+            extra(&modulus, &pulses, &fi),
             if v.last_checkpoint_error.is_some() {
                 "FAILED".to_string()
             } else {
@@ -480,11 +508,18 @@ fn print_view(v: &RunView) {
                 say!("  ITS           {its:.1} kPa{basis}");
             }
         }
-        TestKind::Scb => {
-            say!(
+        TestKind::Scb => match v.scb {
+            Some(f) => say!(
+                "  SCB           FI {:.2}, G_f {:.0} J/m², |m| {:.1} N/mm, peak {:.2} N",
+                f.flexibility_index,
+                f.gf_j_m2,
+                f.slope_n_per_mm,
+                f.peak_load_n
+            ),
+            None => say!(
                 "  test          semi-circular bending: G_f and FI are in summary.json at the end"
-            );
-        }
+            ),
+        },
         TestKind::ResilientModulus => {
             let basis = if v.state == RunState::Finished {
                 "the mean of the measured pulses"
@@ -552,7 +587,13 @@ fn follow_line(v: &RunView, json: bool) -> Result<String> {
                 line.push_str(&format!(" ITS {its:.1} kPa"));
             }
         }
-        TestKind::Scb => line.push_str(" SCB"),
+        TestKind::Scb => match v.scb {
+            Some(f) => line.push_str(&format!(
+                " SCB FI {:.2} G_f {:.0} J/m²",
+                f.flexibility_index, f.gf_j_m2
+            )),
+            None => line.push_str(" SCB"),
+        },
         TestKind::ResilientModulus => {
             line.push_str(&format!(
                 " M_R {} pulses {}",

@@ -57,7 +57,8 @@ pub struct BodyProperties {
     /// Scaled mass and moment of inertia (kg, kg·m²).
     pub mass: f64,
     pub inertia: f64,
-    /// Zero for kinematic bodies (the strips).
+    /// Zero for kinematic bodies (the fixtures), whose motion their lab test prescribes; the
+    /// inverse inertia is not zero for a fixture that turns freely on its axle.
     pub inv_mass: f64,
     pub inv_inertia: f64,
     /// More than one disc: member positions depend on the angle.
@@ -65,19 +66,31 @@ pub struct BodyProperties {
 }
 
 impl BodyProperties {
+    /// Whether the body's translation is prescribed (a fixture).
     pub fn is_kinematic(&self) -> bool {
         self.inv_mass == 0.0
     }
+
+    /// Whether forces move the body at all: a free body, or a fixture turning on its axle.
+    pub fn responds(&self) -> bool {
+        self.inv_mass != 0.0 || self.inv_inertia != 0.0
+    }
 }
 
-/// Kinetic energy (J), translation plus rotation, of the dynamic bodies.
+/// Kinetic energy (J) of the bodies that forces move: translation plus rotation of the free
+/// bodies, and rotation of the fixtures that turn on their axles.
 pub fn kinetic_energy(states: &[BodyState], props: &[BodyProperties]) -> f64 {
     states
         .iter()
         .zip(props)
-        .filter(|(_, p)| !p.is_kinematic())
+        .filter(|(_, p)| p.responds())
         .map(|(s, p)| {
-            0.5 * p.mass * s.velocity.length_squared() + 0.5 * p.inertia * s.spin * s.spin
+            let translation = if p.is_kinematic() {
+                0.0
+            } else {
+                0.5 * p.mass * s.velocity.length_squared()
+            };
+            translation + 0.5 * p.inertia * s.spin * s.spin
         })
         .sum()
 }

@@ -52,16 +52,18 @@ pub enum Facing {
     Down,
 }
 
+/// A roller seated against the specimen: its axle (the centre of its circle) and the centres
+/// of its arc of steel discs (m).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Roller {
+    pub axle: DVec2,
+    pub discs: Vec<DVec2>,
+}
+
 /// A roller of diameter `diameter` (m) at `x` (m), facing the specimen: the arc of steel discs
 /// whose outer edge is the roller's face, moved vertically until it just touches the nearest
 /// specimen disc. `None` if no specimen disc lies across its path.
-pub fn roller(
-    specimen: &[DVec2],
-    x: f64,
-    diameter: f64,
-    facing: Facing,
-    d: f64,
-) -> Option<Vec<DVec2>> {
+pub fn roller(specimen: &[DVec2], x: f64, diameter: f64, facing: Facing, d: f64) -> Option<Roller> {
     let r = 0.5 * d;
     // Disc centres lie on a circle one disc radius inside the roller's face.
     let arc_radius = (0.5 * diameter - r).max(0.0);
@@ -102,8 +104,11 @@ pub fn roller(
     if centre_y.is_nan() {
         return None;
     }
-    let centre = DVec2::new(x, centre_y);
-    Some(offsets.into_iter().map(|o| centre + o).collect())
+    let axle = DVec2::new(x, centre_y);
+    Some(Roller {
+        axle,
+        discs: offsets.into_iter().map(|o| axle + o).collect(),
+    })
 }
 
 #[cfg(test)]
@@ -125,7 +130,10 @@ mod tests {
     fn a_roller_under_a_flat_row_touches_it_without_overlap() {
         let d = 1e-3;
         let specimen = row(d);
-        let support = roller(&specimen, 0.3e-3, 6e-3, Facing::Up, d).unwrap();
+        let Roller {
+            axle,
+            discs: support,
+        } = roller(&specimen, 0.3e-3, 6e-3, Facing::Up, d).unwrap();
         assert!((nearest(&support, &specimen) - d).abs() < 1e-12);
         assert!(support.iter().all(|p| p.y < 0.0));
         // The discs lie on one circle about a centre under x = 0.3 mm, one disc radius inside
@@ -139,6 +147,10 @@ mod tests {
         for p in &support {
             assert!((p.distance(centre) - arc).abs() < 1e-12);
         }
+        assert!(
+            axle.distance(centre) < 1e-12,
+            "axle {axle}, centre {centre}"
+        );
         let mean_x = support.iter().map(|p| p.x).sum::<f64>() / support.len() as f64;
         assert!((mean_x - 0.3e-3).abs() < 1e-12);
     }
@@ -147,7 +159,7 @@ mod tests {
     fn a_head_over_a_row_touches_it_from_above() {
         let d = 1e-3;
         let specimen = row(d);
-        let head = roller(&specimen, 0.0, 6e-3, Facing::Down, d).unwrap();
+        let head = roller(&specimen, 0.0, 6e-3, Facing::Down, d).unwrap().discs;
         assert!((nearest(&head, &specimen) - d).abs() < 1e-12);
         assert!(head.iter().all(|p| p.y > 0.0));
     }

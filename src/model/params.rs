@@ -54,9 +54,24 @@ pub struct ScbParams {
     pub support_span_m: f64,
     /// Diameter of the support rollers and of the loading head (m).
     pub roller_diameter_m: f64,
-    /// Coulomb friction between the rollers and the specimen (the laboratory's rollers turn,
-    /// so little tangential force reaches the specimen).
+    /// Coulomb friction between the rollers and the specimen.
     pub roller_friction: f64,
+    /// Whether the support rollers turn on their axles or are held still.
+    pub supports: ScbSupports,
+}
+
+/// How semi-circular bending's two support rollers are mounted (docs/model.md §13).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScbSupports {
+    /// Each roller turns freely on a fixed axle, as AASHTO TP 124's supports do: its axle
+    /// stays put and the contact forces' torque about the axle turns it, against the rotational
+    /// inertia of its steel.
+    #[default]
+    Turning,
+    /// Each roller is held still, neither moving nor turning: the specimen's flat face slides
+    /// on it, against the roller friction.
+    Fixed,
 }
 
 impl TestParams {

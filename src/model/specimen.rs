@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::model::fixtures::{self, Facing};
 use crate::model::material::{passing_at, volumetrics, Material};
-use crate::model::params::{ModelParams, ScbParams, TestParams};
+use crate::model::params::{ModelParams, ScbParams, ScbSupports, TestParams};
 
 /// What generation built, in SI.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -28,6 +28,9 @@ pub struct Specimen {
     /// and the bottom strip of the indirect-tension rig, or the loading head and the left and
     /// right supports of semi-circular bending.
     pub fixtures: Vec<Vec<u32>>,
+    /// The axle (m) about which each fixture turns freely, in the order of `fixtures`; `None`
+    /// for one that does not turn (a strip, the loading head, a fixed support).
+    pub fixture_axles: Vec<Option<DVec2>>,
     /// The gauge points: discs near the horizontal diameter on the left and right edges of a
     /// disc, or either side of the notch's mouth on a half disc.
     pub left_gauge: Vec<u32>,
@@ -576,10 +579,12 @@ fn assemble(
     };
 
     let specimen_positions = &positions[..specimen_discs];
-    let fixture_discs: Vec<Vec<DVec2>> = match params.test {
+    // Each fixture's discs, and the axle it turns about if it turns.
+    let fixture_discs: Vec<(Vec<DVec2>, Option<DVec2>)> = match params.test {
         TestParams::Its | TestParams::ResilientModulus(_) => {
             fixtures::strips(specimen_positions, radius, params.loading.strip_width_m, d)
                 .ok_or(GenerationError::NoStripContact)?
+                .map(|strip| (strip, None))
                 .into()
         }
         TestParams::Scb(scb) => {
@@ -587,16 +592,23 @@ fn assemble(
                 fixtures::roller(specimen_positions, x, scb.roller_diameter_m, facing, d)
                     .ok_or(GenerationError::NoRollerContact(name))
             };
+            let support = |x: f64, name: &'static str| {
+                at(x, Facing::Up, name).map(|roller| {
+                    let turns = scb.supports == ScbSupports::Turning;
+                    (roller.discs, turns.then_some(roller.axle))
+                })
+            };
             let half_span = 0.5 * scb.support_span_m;
             vec![
-                at(0.0, Facing::Down, "loading head")?,
-                at(-half_span, Facing::Up, "left support")?,
-                at(half_span, Facing::Up, "right support")?,
+                (at(0.0, Facing::Down, "loading head")?.discs, None),
+                support(-half_span, "left support")?,
+                support(half_span, "right support")?,
             ]
         }
     };
+    let fixture_axles = fixture_discs.iter().map(|(_, axle)| *axle).collect();
     let mut fixture_lists = Vec::with_capacity(fixture_discs.len());
-    for discs in fixture_discs {
+    for (discs, _) in fixture_discs {
         let first = positions.len() as u32;
         let count = discs.len() as u32;
         positions.extend(discs);
@@ -632,6 +644,7 @@ fn assemble(
         materials,
         particle_of: disc_particle,
         fixtures: fixture_lists,
+        fixture_axles,
         left_gauge,
         right_gauge,
     })

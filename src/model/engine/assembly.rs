@@ -1,12 +1,13 @@
 //! Assembling a specimen into the engine's bodies and bonds: one rigid body per aggregate
 //! particle, one per mastic disc and one per fixture (kinematic: it moves as its lab test
-//! prescribes), then the bonds between lattice neighbours and the law tables.
+//! prescribes, or stays put and turns freely on its axle), then the bonds between lattice
+//! neighbours and the law tables.
 
 use glam::DVec2;
 
 use super::laws::{build_laws, stable_time_step};
 use super::pass::{body_chunks, DiscKinematics, PassLayout, PassScratch};
-use super::Engine;
+use super::{Engine, Fixture};
 use crate::model::bodies::{BodyProperties, BodyState};
 use crate::model::links::{Link, LinkKind};
 use crate::model::material::{volumetrics, Material};
@@ -16,13 +17,16 @@ use crate::model::params::ModelParams;
 use crate::model::specimen::Specimen;
 
 impl Engine {
-    /// The engine of `specimen` at rest, with each disc list of `fixtures` (the last discs of
-    /// the specimen, in order) as a kinematic body. Returns the engine and the fixtures'
-    /// bodies. Its first forces come from [`Engine::settle`].
+    /// The engine of `specimen` at rest, with each of `fixtures` (the last discs of the
+    /// specimen, in order) as a kinematic body: one without an axle moves only as its lab test
+    /// prescribes; one with an axle has the axle as its reference point and turns freely about
+    /// it, with the moment of inertia of its discs about the axle, while the axle stays put.
+    /// Returns the engine and the fixtures' bodies. Its first forces come from
+    /// [`Engine::settle`].
     pub fn assemble(
         params: &ModelParams,
         specimen: &Specimen,
-        fixtures: &[&[u32]],
+        fixtures: &[Fixture<'_>],
     ) -> (Engine, Vec<u32>) {
         let spec = &params.specimen;
         let d = spec.disc_diameter_m;
@@ -49,7 +53,7 @@ impl Engine {
         // the order of their first disc, so that a range of bodies covers a region of the
         // specimen, as a range of links does.
         let mut in_fixture = vec![false; n];
-        for &i in fixtures.iter().flat_map(|f| f.iter()) {
+        for &i in fixtures.iter().flat_map(|f| f.discs) {
             in_fixture[i as usize] = true;
         }
         let is_fixture = |i: usize| in_fixture[i];
@@ -77,7 +81,7 @@ impl Engine {
         let fixture_bodies: Vec<u32> = (first_fixture..first_fixture + fixtures.len())
             .map(|b| b as u32)
             .collect();
-        body_members.extend(fixtures.iter().map(|f| f.to_vec()));
+        body_members.extend(fixtures.iter().map(|f| f.discs.to_vec()));
 
         let mut bodies = Vec::with_capacity(body_members.len());
         let mut body_props = Vec::with_capacity(body_members.len());
@@ -86,7 +90,11 @@ impl Engine {
         let mut disc_offset = vec![DVec2::ZERO; n];
         for (b, list) in body_members.iter().enumerate() {
             let mass: f64 = list.iter().map(|&i| disc_mass[i as usize]).sum();
-            let centre = if list.is_empty() {
+            let axle = b.checked_sub(first_fixture).and_then(|f| fixtures[f].axle);
+            // The body's reference point: its axle if it turns on one, else its mass centre.
+            let centre = if let Some(axle) = axle {
+                axle
+            } else if list.is_empty() {
                 DVec2::ZERO
             } else {
                 list.iter()
@@ -97,7 +105,7 @@ impl Engine {
             let mut inertia = 0.0;
             for &i in list {
                 // A lone disc sits at its body's centre (m x / m may round off x by an ulp).
-                let offset = if list.len() == 1 {
+                let offset = if list.len() == 1 && axle.is_none() {
                     DVec2::ZERO
                 } else {
                     specimen.positions[i as usize] - centre
@@ -108,6 +116,7 @@ impl Engine {
                 inertia += 0.5 * m * r * r + m * offset.length_squared();
             }
             let kinematic = b >= first_fixture;
+            let turns = !kinematic || axle.is_some();
             bodies.push(BodyState {
                 position: centre,
                 rotation: DVec2::X,
@@ -117,7 +126,7 @@ impl Engine {
                 mass,
                 inertia,
                 inv_mass: if kinematic { 0.0 } else { 1.0 / mass },
-                inv_inertia: if kinematic { 0.0 } else { 1.0 / inertia },
+                inv_inertia: if turns { 1.0 / inertia } else { 0.0 },
                 is_clump: list.len() > 1,
             });
             members.extend_from_slice(list);
@@ -127,7 +136,7 @@ impl Engine {
         // Links: lattice neighbours of which at least one is mastic, among the specimen's
         // discs (the fixtures' discs come last).
         let lattice_reach = 1.01 * d;
-        let specimen_discs = n - fixtures.iter().map(|f| f.len()).sum::<usize>();
+        let specimen_discs = n - fixtures.iter().map(|f| f.discs.len()).sum::<usize>();
         let pairs = pairs_within(
             &specimen.positions[..specimen_discs],
             lattice_reach,

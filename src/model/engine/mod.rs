@@ -30,6 +30,15 @@ const CHUNK: usize = 128;
 /// Neighbour-list skin as a fraction of the disc diameter.
 const SKIN: f64 = 0.1;
 
+/// A test's fixture as the engine builds it: its discs (the specimen's last ones), and the
+/// axle (m) it turns freely about, if it turns; a fixture without one only moves as its lab
+/// test prescribes.
+#[derive(Debug, Clone, Copy)]
+pub struct Fixture<'a> {
+    pub discs: &'a [u32],
+    pub axle: Option<DVec2>,
+}
+
 /// The engine's state: everything a step reads and writes, serialised whole but for what
 /// follows from the rest (`serde(skip)`, derived again on the first step after a restore).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -319,6 +328,18 @@ impl Engine {
     /// The resultant force (N) on `body` from the last evaluation.
     pub fn body_force(&self, body: u32) -> DVec2 {
         self.body_force[body as usize]
+    }
+
+    /// The moving state of `body` (its reference point's position, its angle, their rates),
+    /// as of the start of the next step (see src/model/bodies.rs).
+    pub fn body_state(&self, body: u32) -> &BodyState {
+        &self.bodies[body as usize]
+    }
+
+    /// The constant properties of `body`: its mass and its moment of inertia about its
+    /// reference point (scaled), with their inverses.
+    pub fn body_properties(&self, body: u32) -> &BodyProperties {
+        &self.body_props[body as usize]
     }
 
     pub fn body_count(&self) -> usize {

@@ -279,7 +279,9 @@ impl ForceGather<'_> {
             *force_out = force;
             *torque_out = torque;
             let p = &self.props[b];
-            if !p.is_kinematic() {
+            // A fixture turning on its axle takes this branch too: its zero inverse mass keeps
+            // its axle where it is.
+            if p.responds() {
                 // The velocity the forces of this step saw.
                 let (velocity, spin) = body.half_kicked(self.dt);
                 if self.alpha > 0.0 {
