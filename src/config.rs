@@ -307,6 +307,10 @@ pub struct LoadingConfig {
     /// Safety stop: the run ends once the top strip has travelled this far (mm).
     #[serde(default = "default_max_travel")]
     pub max_travel_mm: f64,
+    /// Coulomb friction coefficient between the strips and the specimen; without it, the
+    /// mixture's `model.friction_coefficient`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub strip_friction_coefficient: Option<f64>,
 }
 
 fn default_start_ramp() -> f64 {
@@ -714,6 +718,14 @@ impl Config {
                 format!("must be in [0, max_travel_mm), got {}", l.start_ramp_mm),
             ));
         }
+        if let Some(friction) = l.strip_friction_coefficient {
+            if !(friction >= 0.0 && friction.is_finite()) {
+                return Err(invalid(
+                    "loading.strip_friction_coefficient",
+                    format!("must be zero or positive, got {friction}"),
+                ));
+            }
+        }
         if l.strip_width_mm >= s.diameter_mm {
             return Err(invalid(
                 "loading.strip_width_mm",
@@ -942,6 +954,10 @@ impl Config {
                 start_ramp_m: self.loading.start_ramp_mm * MM,
                 strip_width_m: self.loading.strip_width_mm * MM,
                 max_travel_m: self.loading.max_travel_mm * MM,
+                strip_friction: self
+                    .loading
+                    .strip_friction_coefficient
+                    .unwrap_or(self.model.friction_coefficient),
                 record_every_m: self.output.record_every_mm * MM,
                 frame_every_records: self.output.frame_every_records,
             },

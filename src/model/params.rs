@@ -224,6 +224,8 @@ pub struct LoadingParams {
     pub start_ramp_m: f64,
     pub strip_width_m: f64,
     pub max_travel_m: f64,
+    /// Coulomb friction coefficient between the strips and the specimen.
+    pub strip_friction: f64,
     pub record_every_m: f64,
     /// A frame is kept every this many history rows (0: never).
     pub frame_every_records: u32,

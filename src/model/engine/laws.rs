@@ -128,10 +128,10 @@ pub(super) fn build_laws(
         Material::Steel => f64::INFINITY,
     };
     let reference_force = reference_contact_force(params);
-    // Semi-circular bending's rollers have a friction of their own; strips share the mixture's.
+    // Semi-circular bending's rollers and the strips have frictions of their own.
     let steel_friction = match params.test {
         TestParams::Scb(scb) => scb.roller_friction,
-        TestParams::Its | TestParams::ResilientModulus(_) => num.friction,
+        TestParams::Its | TestParams::ResilientModulus(_) => params.loading.strip_friction,
     };
     let contact_law = |a: Material, c: Material| {
         let (ea, na) = elastic(a);
