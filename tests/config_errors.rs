@@ -206,3 +206,33 @@ fn the_test_kind_is_its_by_default_and_an_unknown_kind_is_named() {
         "{err}"
     );
 }
+
+#[test]
+fn the_strips_friction_defaults_to_the_mixtures_and_a_negative_one_is_named() {
+    let text = smoke_text();
+    let config = Config::from_toml(&text, Path::new("smoke.toml")).unwrap();
+    let params = config.to_params();
+    assert_eq!(params.loading.strip_friction, params.numerics.friction);
+    let with = |value: &str| {
+        replace_line(
+            &text,
+            "max_travel_mm",
+            &format!("max_travel_mm = 20.0\nstrip_friction_coefficient = {value}"),
+        )
+    };
+    let own = Config::from_toml(&with("0.1"), Path::new("smoke.toml")).unwrap();
+    assert_eq!(own.to_params().loading.strip_friction, 0.1);
+    // Left out, the field stays out of the canonical text: old configs keep their hash.
+    assert_eq!(
+        config.hash(),
+        Config::from_toml(&config.to_toml(), Path::new("x.toml"))
+            .unwrap()
+            .hash()
+    );
+    assert!(!config.to_toml().contains("strip_friction"));
+    let e = error_of(&with("-0.2"));
+    assert!(
+        e.contains("loading.strip_friction_coefficient") && e.contains("positive"),
+        "{e}"
+    );
+}
