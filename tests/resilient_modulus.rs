@@ -201,22 +201,6 @@ fn pulses_from_history(run: &Path, config: &Config, period_s: f64) -> Vec<(f64, 
         .collect()
 }
 
-/// Runs the itsdem binary; its stdout, failing the test if it fails.
-fn itsdem_ok(args: &[&std::ffi::OsStr]) -> String {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_itsdem"))
-        .args(args)
-        .env_remove("ITSDEM_HOME")
-        .stdin(std::process::Stdio::null())
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
 #[test]
 fn status_ls_and_attach_show_a_modulus_run_by_its_pulses() {
     use itsdem::daemon::runfolder::RunFolder;
@@ -227,29 +211,16 @@ fn status_ls_and_attach_show_a_modulus_run_by_its_pulses() {
 
     let (config, _, _) = elastic_pulsed(pulses(20.0, 40.0, 1, 2));
     let dir = tempfile::tempdir().unwrap();
-    let config_path = dir.path().join("pulsed.toml");
-    std::fs::write(&config_path, config.to_toml()).unwrap();
-    let root = dir.path().join("runs");
+    let root = common::run_to_end_in(dir.path(), &config, "mr");
     let root_arg = root.as_os_str();
     let os = |s: &'static str| std::ffi::OsStr::new(s);
-    itsdem_ok(&[
-        os("run"),
-        config_path.as_os_str(),
-        os("--name"),
-        os("mr"),
-        os("--threads"),
-        os("1"),
-        os("--foreground"),
-        os("--dir"),
-        root_arg,
-    ]);
     let run = root.join("mr");
     let summary = itsdem::output::read_summary(&run.join(itsdem::output::SUMMARY_FILE)).unwrap();
     assert_eq!(summary.test, TestKind::ResilientModulus);
     let report = summary.resilient_modulus.clone().unwrap();
     let mean = report.modulus_mpa.unwrap();
 
-    let json: serde_json::Value = serde_json::from_str(&itsdem_ok(&[
+    let json: serde_json::Value = serde_json::from_str(&common::itsdem_ok(&[
         os("status"),
         os("mr"),
         os("--json"),
@@ -261,7 +232,7 @@ fn status_ls_and_attach_show_a_modulus_run_by_its_pulses() {
     assert_eq!(json["resilient_modulus_mpa"].as_f64(), Some(mean));
     assert_eq!(json["pulses_done"], 3);
     assert_eq!(json["pulses_planned"], 3);
-    let text = itsdem_ok(&[os("status"), os("mr"), os("--dir"), root_arg]);
+    let text = common::itsdem_ok(&[os("status"), os("mr"), os("--dir"), root_arg]);
     assert!(
         text.contains(&format!(
             "  M_R           {mean:.0} MPa (the mean of the measured pulses)"
@@ -269,7 +240,7 @@ fn status_ls_and_attach_show_a_modulus_run_by_its_pulses() {
             && !text.contains("  ITS "),
         "{text}"
     );
-    let follow = itsdem_ok(&[
+    let follow = common::itsdem_ok(&[
         os("status"),
         os("mr"),
         os("--follow"),
@@ -280,7 +251,7 @@ fn status_ls_and_attach_show_a_modulus_run_by_its_pulses() {
         follow.contains(&format!(" M_R {mean:.0} MPa pulses 3/3")) && !follow.contains("ITS"),
         "{follow}"
     );
-    let listed = itsdem_ok(&[os("ls"), os("--dir"), root_arg]);
+    let listed = common::itsdem_ok(&[os("ls"), os("--dir"), root_arg]);
     let header = listed.lines().next().unwrap();
     assert!(header.contains("ITS_KPA   M_R_MPA  PULSES"), "{listed}");
     let line = listed.lines().find(|l| l.starts_with("mr ")).unwrap();

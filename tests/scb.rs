@@ -399,46 +399,17 @@ fn the_scb_figures_follow_from_history_csv_and_report_states_them() {
     assert!(md.contains("notch tip to loading head"), "{md}");
 }
 
-/// Runs the itsdem binary; its stdout, failing the test if it fails.
-fn itsdem_ok(args: &[&std::ffi::OsStr]) -> String {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_itsdem"))
-        .args(args)
-        .env_remove("ITSDEM_HOME")
-        .stdin(std::process::Stdio::null())
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
 #[test]
 fn status_and_ls_show_a_finished_bending_run_by_its_figures() {
     let dir = tempfile::tempdir().unwrap();
-    let config_path = dir.path().join("scb.toml");
-    std::fs::write(&config_path, scb_config(0.1).to_toml()).unwrap();
-    let root = dir.path().join("runs");
+    let root = common::run_to_end_in(dir.path(), &scb_config(0.1), "scb");
     let root_arg = root.as_os_str();
     let os = |s: &'static str| std::ffi::OsStr::new(s);
-    itsdem_ok(&[
-        os("run"),
-        config_path.as_os_str(),
-        os("--name"),
-        os("scb"),
-        os("--threads"),
-        os("1"),
-        os("--foreground"),
-        os("--dir"),
-        root_arg,
-    ]);
     let summary =
         itsdem::output::read_summary(&root.join("scb").join(itsdem::output::SUMMARY_FILE)).unwrap();
     let f = summary.scb.unwrap().figures.unwrap();
 
-    let json: serde_json::Value = serde_json::from_str(&itsdem_ok(&[
+    let json: serde_json::Value = serde_json::from_str(&common::itsdem_ok(&[
         os("status"),
         os("scb"),
         os("--json"),
@@ -459,7 +430,7 @@ fn status_and_ls_show_a_finished_bending_run_by_its_figures() {
         Some(f.slope_n_per_mm)
     );
     assert_eq!(json["scb"]["peak_load_n"].as_f64(), Some(f.peak_load_n));
-    let text = itsdem_ok(&[os("status"), os("scb"), os("--dir"), root_arg]);
+    let text = common::itsdem_ok(&[os("status"), os("scb"), os("--dir"), root_arg]);
     assert!(
         text.contains(&format!(
             "  SCB           FI {:.2}, G_f {:.0} J/m², |m| {:.1} N/mm, peak {:.2} N",
@@ -467,7 +438,7 @@ fn status_and_ls_show_a_finished_bending_run_by_its_figures() {
         )) && !text.contains("  ITS "),
         "{text}"
     );
-    let follow = itsdem_ok(&[
+    let follow = common::itsdem_ok(&[
         os("status"),
         os("scb"),
         os("--follow"),
@@ -481,7 +452,7 @@ fn status_and_ls_show_a_finished_bending_run_by_its_figures() {
         )),
         "{follow}"
     );
-    let listed = itsdem_ok(&[os("ls"), os("--dir"), root_arg]);
+    let listed = common::itsdem_ok(&[os("ls"), os("--dir"), root_arg]);
     let header = listed.lines().next().unwrap();
     assert!(header.contains("ITS_KPA     FI CHECKPOINT"), "{listed}");
     let line = listed.lines().find(|l| l.starts_with("scb ")).unwrap();

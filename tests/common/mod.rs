@@ -56,6 +56,44 @@ pub fn itsdem_in(root: &Path, args: &[&str]) -> Output {
         .expect("itsdem runs")
 }
 
+/// Runs the itsdem binary with `args`, outside any user's runs root; its stdout, failing the
+/// test if it fails.
+pub fn itsdem_ok(args: &[&std::ffi::OsStr]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_itsdem"))
+        .args(args)
+        .env_remove("ITSDEM_HOME")
+        .stdin(Stdio::null())
+        .output()
+        .expect("itsdem runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Writes `config` into `dir` and runs it to its end as the run `name`, in the foreground on
+/// one thread, on the runs root `dir/runs`; returns that root.
+pub fn run_to_end_in(dir: &Path, config: &Config, name: &str) -> PathBuf {
+    let config_path = dir.join(format!("{name}.toml"));
+    std::fs::write(&config_path, config.to_toml()).unwrap();
+    let root = dir.join("runs");
+    let os = std::ffi::OsStr::new;
+    itsdem_ok(&[
+        os("run"),
+        config_path.as_os_str(),
+        os("--name"),
+        os(name),
+        os("--threads"),
+        os("1"),
+        os("--foreground"),
+        os("--dir"),
+        root.as_os_str(),
+    ]);
+    root
+}
+
 /// The error of the smoke config with `extra` appended, which must be rejected.
 pub fn config_error(extra: &str) -> String {
     let text = std::fs::read_to_string(repo_path("configs/smoke.toml")).unwrap();
