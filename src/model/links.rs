@@ -216,8 +216,7 @@ impl Link {
                             * law.burgers_shear.stored_energy(&self.burgers_shear);
                 }
                 if self.damage.is_broken() {
-                    self.break_bond(law, ledger, (keep_n, keep_s));
-                    (self.broken_push(law), 0.0)
+                    (self.break_bond(law, ledger, (keep_n, keep_s)), 0.0)
                 } else {
                     (
                         bond.normal + keep_n * self.burgers_normal.force,
@@ -312,21 +311,12 @@ impl Link {
         self.slip = 0.0;
     }
 
-    /// The normal force of a link in the step it breaks: with `bond_compression = "burgers"`
-    /// a link broken while pressed goes on pushing through its normal element; otherwise
-    /// nothing until the next step finds its faces apart or in contact.
-    #[inline]
-    fn broken_push(&self, law: &LinkLaw) -> f64 {
-        if law.bond.compression == BondCompression::Burgers && self.opening < 0.0 {
-            (law.closed_share(self.opening) * self.burgers_normal.force).min(0.0)
-        } else {
-            0.0
-        }
-    }
-
     /// The bond reached D = 1: its Burgers elements release the stored energy of the
-    /// section they still transmitted (`keep`, normal and shear).
-    fn break_bond(&mut self, law: &LinkLaw, ledger: &mut StepDissipation, keep: (f64, f64)) {
+    /// section they still transmitted (`keep`, normal and shear). Returns the normal force of
+    /// the link in this step: with `bond_compression = "burgers"` a link broken while pressed
+    /// goes on pushing through its normal element over the share `keep.0`; otherwise nothing
+    /// until the next step finds its faces apart or in contact.
+    fn break_bond(&mut self, law: &LinkLaw, ledger: &mut StepDissipation, keep: (f64, f64)) -> f64 {
         let mode = law.bond.failure_mode(self.opening, self.slip);
         self.status = match mode {
             FailureMode::Tension => BondStatus::BrokenTension,
@@ -345,13 +335,15 @@ impl Link {
         // compressed normal element: the faces stay in contact through the same mastic.
         let still_pressed = law.bond.compression == BondCompression::Burgers && self.opening < 0.0;
         let shear_stored = keep.1 * law.burgers_shear.stored_energy(&self.burgers_shear);
-        if still_pressed {
+        let push = if still_pressed {
             ledger.fracture += shear_stored;
+            (keep.0 * self.burgers_normal.force).min(0.0)
         } else {
             ledger.fracture +=
                 keep.0 * law.burgers_normal.stored_energy(&self.burgers_normal) + shear_stored;
             self.burgers_normal = BurgersState::default();
-        }
+            0.0
+        };
         self.burgers_shear = BurgersState::default();
         // A bond that fails in compression-shear keeps touching: its contact starts afresh.
         // With damaged compression the closed faces regain the full stiffness they had lost,
@@ -360,6 +352,7 @@ impl Link {
         if self.opening < 0.0 && law.bond.compression == BondCompression::Damaged {
             ledger.fracture -= 0.5 * law.bond.k_n * self.opening * self.opening;
         }
+        push
     }
 
     /// Elastic energy stored in the link (J).
