@@ -102,6 +102,7 @@ fn the_half_disc_has_its_notch_and_rollers_that_touch_without_overlap() {
     assert_eq!(specimen.fixtures.len(), 3);
     for (k, fixture) in specimen.fixtures.iter().enumerate() {
         let steel: Vec<DVec2> = fixture
+            .discs
             .iter()
             .map(|&i| specimen.positions[i as usize])
             .collect();
@@ -141,8 +142,11 @@ fn a_turning_support_turns_on_its_fixed_axle_with_the_inertia_of_its_steel_discs
     let config = mastic_scb();
     let params = config.to_params();
     let specimen = generate(&params, 1).unwrap();
-    let axles = specimen.fixture_axles.clone();
-    let supports = [specimen.fixtures[1].clone(), specimen.fixtures[2].clone()];
+    let axles: Vec<_> = specimen.fixtures.iter().map(|f| f.axle).collect();
+    let supports = [
+        specimen.fixtures[1].discs.clone(),
+        specimen.fixtures[2].discs.clone(),
+    ];
     let mut sim = Simulation::from_specimen(&params, 1, specimen);
     let bodies = sim.test().fixture_bodies();
     assert_eq!(axles[0], None, "the loading head does not turn");
@@ -231,7 +235,7 @@ fn a_turning_support_turns_on_its_fixed_axle_with_the_inertia_of_its_steel_discs
     fixed_config.test.scb.as_mut().unwrap().supports = ScbSupports::Fixed;
     let fixed_params = fixed_config.to_params();
     let fixed_specimen = generate(&fixed_params, 1).unwrap();
-    assert!(fixed_specimen.fixture_axles.iter().all(Option::is_none));
+    assert!(fixed_specimen.fixtures.iter().all(|f| f.axle.is_none()));
     let mut fixed = Simulation::from_specimen(&fixed_params, 1, fixed_specimen);
     let start: Vec<DVec2> = supports
         .iter()

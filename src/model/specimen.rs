@@ -15,6 +15,15 @@ use crate::model::fixtures::{self, Facing};
 use crate::model::material::{passing_at, volumetrics, Material};
 use crate::model::params::{ModelParams, ScbParams, ScbSupports, TestParams};
 
+/// A fixture of the test: its steel discs (indices into the specimen's `positions`, its last
+/// ones) and the axle (m) it turns freely about, if it turns; one without an axle (a strip,
+/// the loading head, a fixed support) moves only as its lab test prescribes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fixture {
+    pub discs: Vec<u32>,
+    pub axle: Option<DVec2>,
+}
+
 /// What generation built, in SI.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Specimen {
@@ -24,13 +33,10 @@ pub struct Specimen {
     /// The aggregate particle a disc belongs to (aggregate discs only).
     pub particle_of: Vec<Option<u32>>,
     pub particles: u32,
-    /// Steel discs of each fixture (indices into `positions`), the driven one first: the top
-    /// and the bottom strip of the indirect-tension rig, or the loading head and the left and
-    /// right supports of semi-circular bending.
-    pub fixtures: Vec<Vec<u32>>,
-    /// The axle (m) about which each fixture turns freely, in the order of `fixtures`; `None`
-    /// for one that does not turn (a strip, the loading head, a fixed support).
-    pub fixture_axles: Vec<Option<DVec2>>,
+    /// The test's fixtures, the driven one first: the top and the bottom strip of the
+    /// indirect-tension rig, or the loading head and the left and right supports of
+    /// semi-circular bending.
+    pub fixtures: Vec<Fixture>,
     /// The gauge points: discs near the horizontal diameter on the left and right edges of a
     /// disc, or either side of the notch's mouth on a half disc.
     pub left_gauge: Vec<u32>,
@@ -606,15 +612,17 @@ fn assemble(
             ]
         }
     };
-    let fixture_axles = fixture_discs.iter().map(|(_, axle)| *axle).collect();
     let mut fixture_lists = Vec::with_capacity(fixture_discs.len());
-    for (discs, _) in fixture_discs {
+    for (discs, axle) in fixture_discs {
         let first = positions.len() as u32;
         let count = discs.len() as u32;
         positions.extend(discs);
         materials.extend(std::iter::repeat_n(Material::Steel, count as usize));
         disc_particle.extend(std::iter::repeat_n(None, count as usize));
-        fixture_lists.push((first..first + count).collect::<Vec<u32>>());
+        fixture_lists.push(Fixture {
+            discs: (first..first + count).collect(),
+            axle,
+        });
     }
 
     let aggregate_discs = materials
@@ -630,7 +638,7 @@ fn assemble(
             lattice_sites: kept_sites,
             aggregate_discs,
             mastic_discs,
-            steel_discs: fixture_lists.iter().map(Vec::len).sum(),
+            steel_discs: fixture_lists.iter().map(|f| f.discs.len()).sum(),
             void_discs: voids,
             aggregate_particles: particle_count as usize,
             target_aggregate_fraction,
@@ -644,7 +652,6 @@ fn assemble(
         materials,
         particle_of: disc_particle,
         fixtures: fixture_lists,
-        fixture_axles,
         left_gauge,
         right_gauge,
     })

@@ -7,7 +7,7 @@ use glam::DVec2;
 
 use super::laws::{build_laws, stable_time_step};
 use super::pass::{body_chunks, DiscKinematics, PassLayout, PassScratch};
-use super::{Engine, Fixture};
+use super::Engine;
 use crate::model::bodies::{BodyProperties, BodyState};
 use crate::model::links::{Link, LinkKind};
 use crate::model::material::{volumetrics, Material};
@@ -17,17 +17,13 @@ use crate::model::params::ModelParams;
 use crate::model::specimen::Specimen;
 
 impl Engine {
-    /// The engine of `specimen` at rest, with each of `fixtures` (the last discs of the
-    /// specimen, in order) as a kinematic body: one without an axle moves only as its lab test
-    /// prescribes; one with an axle has the axle as its reference point and turns freely about
-    /// it, with the moment of inertia of its discs about the axle, while the axle stays put.
-    /// Returns the engine and the fixtures' bodies. Its first forces come from
-    /// [`Engine::settle`].
-    pub fn assemble(
-        params: &ModelParams,
-        specimen: &Specimen,
-        fixtures: &[Fixture<'_>],
-    ) -> (Engine, Vec<u32>) {
+    /// The engine of `specimen` at rest, with each of its fixtures (its last discs, in order)
+    /// as a kinematic body: one without an axle moves only as its lab test prescribes; one
+    /// with an axle has the axle as its reference point and turns freely about it, with the
+    /// moment of inertia of its discs about the axle, while the axle stays put. Returns the
+    /// engine and the fixtures' bodies. Its first forces come from [`Engine::settle`].
+    pub fn assemble(params: &ModelParams, specimen: &Specimen) -> (Engine, Vec<u32>) {
+        let fixtures = &specimen.fixtures;
         let spec = &params.specimen;
         let d = spec.disc_diameter_m;
         let r = specimen.disc_radius;
@@ -53,7 +49,7 @@ impl Engine {
         // the order of their first disc, so that a range of bodies covers a region of the
         // specimen, as a range of links does.
         let mut in_fixture = vec![false; n];
-        for &i in fixtures.iter().flat_map(|f| f.discs) {
+        for &i in fixtures.iter().flat_map(|f| &f.discs) {
             in_fixture[i as usize] = true;
         }
         let is_fixture = |i: usize| in_fixture[i];
@@ -81,7 +77,7 @@ impl Engine {
         let fixture_bodies: Vec<u32> = (first_fixture..first_fixture + fixtures.len())
             .map(|b| b as u32)
             .collect();
-        body_members.extend(fixtures.iter().map(|f| f.discs.to_vec()));
+        body_members.extend(fixtures.iter().map(|f| f.discs.clone()));
 
         let mut bodies = Vec::with_capacity(body_members.len());
         let mut body_props = Vec::with_capacity(body_members.len());

@@ -30,15 +30,6 @@ const CHUNK: usize = 128;
 /// Neighbour-list skin as a fraction of the disc diameter.
 const SKIN: f64 = 0.1;
 
-/// A test's fixture as the engine builds it: its discs (the specimen's last ones), and the
-/// axle (m) it turns freely about, if it turns; a fixture without one only moves as its lab
-/// test prescribes.
-#[derive(Debug, Clone, Copy)]
-pub struct Fixture<'a> {
-    pub discs: &'a [u32],
-    pub axle: Option<DVec2>,
-}
-
 /// The engine's state: everything a step reads and writes, serialised whole but for what
 /// follows from the rest (`serde(skip)`, derived again on the first step after a restore).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -9,7 +9,7 @@ pub mod scb;
 
 use serde::{Deserialize, Serialize};
 
-use crate::model::engine::{Engine, Fixture};
+use crate::model::engine::Engine;
 use crate::model::measure::{Peak, StopReason, Summary};
 use crate::model::params::{ModelParams, TestParams};
 use crate::model::specimen::Specimen;
@@ -37,13 +37,7 @@ impl LabTest {
     /// The test of `params` on `specimen`, and the engine with the test's fixtures, forces
     /// evaluated at rest.
     pub fn assemble(params: &ModelParams, specimen: &Specimen) -> (Engine, LabTest) {
-        let fixtures: Vec<Fixture<'_>> = specimen
-            .fixtures
-            .iter()
-            .zip(&specimen.fixture_axles)
-            .map(|(discs, &axle)| Fixture { discs, axle })
-            .collect();
-        let (mut engine, bodies) = Engine::assemble(params, specimen, &fixtures);
+        let (mut engine, bodies) = Engine::assemble(params, specimen);
         let test = match params.test {
             TestParams::Its => LabTest::Its(ConstantRateTest::new(params, specimen, &bodies)),
             TestParams::Scb(settings) => {

@@ -49,8 +49,11 @@ impl StripRig {
         StripRig {
             top_body: bodies[0],
             bottom_bodies: bodies[1..].to_vec(),
-            top_strip: specimen.fixtures[0].clone(),
-            bottom_strip: specimen.fixtures[1..].concat(),
+            top_strip: specimen.fixtures[0].discs.clone(),
+            bottom_strip: specimen.fixtures[1..]
+                .iter()
+                .flat_map(|f| f.discs.iter().copied())
+                .collect(),
             left_gauge: specimen.left_gauge.clone(),
             right_gauge: specimen.right_gauge.clone(),
             gauge_width0: gauge_mean(&specimen.positions, &specimen.right_gauge)
