@@ -97,6 +97,9 @@ pub struct SpecimenConfig {
     /// Smallest particle size (mm) modelled as aggregate; finer material is part of the mastic.
     /// For an image, the size is a particle's area-equivalent diameter.
     pub aggregate_min_size_mm: f64,
+    /// Angle (degrees, counterclockwise, in [0, 60)) by which the disc lattice is turned from
+    /// horizontal rows; `None` is 0 and stays out of the canonical text.
+    pub lattice_angle_deg: Option<f64>,
     /// The face image, if any: the specimen's layout comes from it instead of the gradation.
     pub image: Option<ImageConfig>,
 }
@@ -134,6 +137,8 @@ struct SpecimenToml {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     void_diameter_mm: Option<f64>,
     aggregate_min_size_mm: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    lattice_angle_deg: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     image: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -179,6 +184,7 @@ impl TryFrom<SpecimenToml> for SpecimenConfig {
                     .ok_or("missing field `air_voids_pct` (needed unless `image` is set)")?,
                 void_diameter_mm: t.void_diameter_mm.unwrap_or_else(default_void_diameter),
                 aggregate_min_size_mm: t.aggregate_min_size_mm,
+                lattice_angle_deg: t.lattice_angle_deg,
                 image: None,
             });
         };
@@ -207,6 +213,7 @@ impl TryFrom<SpecimenToml> for SpecimenConfig {
             air_voids_pct: 0.0,
             void_diameter_mm: default_void_diameter(),
             aggregate_min_size_mm: t.aggregate_min_size_mm,
+            lattice_angle_deg: t.lattice_angle_deg,
             image: Some(ImageConfig {
                 path,
                 blake3: t.image_blake3,
@@ -230,6 +237,7 @@ impl From<SpecimenConfig> for SpecimenToml {
             air_voids_pct: (!from_image).then_some(s.air_voids_pct),
             void_diameter_mm: (!from_image).then_some(s.void_diameter_mm),
             aggregate_min_size_mm: s.aggregate_min_size_mm,
+            lattice_angle_deg: s.lattice_angle_deg,
             image: image.map(|i| i.path.clone()),
             image_blake3: image.and_then(|i| i.blake3.clone()),
             image_mm_per_px: image.and_then(|i| i.mm_per_px),
@@ -601,6 +609,29 @@ impl Config {
                 format!("must be in [0, 100), got {}", s.air_voids_pct),
             ));
         }
+        if let Some(angle) = s.lattice_angle_deg {
+            if !(0.0..60.0).contains(&angle) {
+                return Err(invalid(
+                    "specimen.lattice_angle_deg",
+                    format!(
+                        "must be in [0, 60) degrees (the lattice repeats every 60), got {angle}"
+                    ),
+                ));
+            }
+            let fixed_rows = if s.image.is_some() {
+                Some("a specimen read from an image (its pixels map onto horizontal rows)")
+            } else if self.test.kind == TestKind::Scb {
+                Some("the semi-circular bending test (its flat face and notch follow a row)")
+            } else {
+                None
+            };
+            if let (Some(what), true) = (fixed_rows, angle != 0.0) {
+                return Err(invalid(
+                    "specimen.lattice_angle_deg",
+                    format!("cannot turn the lattice of {what}; remove it or set 0"),
+                ));
+            }
+        }
         if s.disc_diameter_mm * 3.0 > s.diameter_mm {
             return Err(invalid(
                 "specimen.disc_diameter_mm",
@@ -923,6 +954,7 @@ impl Config {
                 air_voids: s.air_voids_pct / 100.0,
                 void_diameter_m: s.void_diameter_mm * MM,
                 aggregate_min_size_m: s.aggregate_min_size_mm * MM,
+                lattice_angle_rad: s.lattice_angle_deg.unwrap_or(0.0).to_radians(),
                 sieves_m: self.gradation.sieves_mm.iter().map(|d| d * MM).collect(),
                 passing: self
                     .gradation

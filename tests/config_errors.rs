@@ -236,3 +236,51 @@ fn the_strips_friction_defaults_to_the_mixtures_and_a_negative_one_is_named() {
         "{e}"
     );
 }
+
+#[test]
+fn the_lattice_angle_is_checked_and_stays_out_of_old_configs() {
+    let with_angle = |text: &str, value: &str| {
+        replace_line(
+            text,
+            "aggregate_min_size_mm",
+            &format!("aggregate_min_size_mm = 4.75\nlattice_angle_deg = {value}"),
+        )
+    };
+    let text = smoke_text();
+    let config = Config::from_toml(&text, Path::new("smoke.toml")).unwrap();
+    assert_eq!(config.to_params().specimen.lattice_angle_rad, 0.0);
+    assert!(!config.to_toml().contains("lattice_angle"));
+    let turned = Config::from_toml(&with_angle(&text, "30"), Path::new("t.toml")).unwrap();
+    let angle = turned.to_params().specimen.lattice_angle_rad;
+    assert!(
+        (angle - std::f64::consts::FRAC_PI_6).abs() < 1e-15,
+        "{angle}"
+    );
+    assert_ne!(turned.hash(), config.hash());
+    for bad in ["60", "-5", "nan"] {
+        let e = error_of(&with_angle(&text, bad));
+        assert!(
+            e.contains("specimen.lattice_angle_deg") && e.contains("[0, 60)"),
+            "{bad}: {e}"
+        );
+    }
+    // The tests and specimens built on rows refuse a turned lattice, by name.
+    let scb = std::fs::read_to_string(common::repo_path("configs/mdc19-scb.toml")).unwrap();
+    let e = error_of(&with_angle(&scb, "30"));
+    assert!(
+        e.contains("lattice_angle_deg") && e.contains("semi-circular"),
+        "{e}"
+    );
+    assert!(Config::from_toml(&with_angle(&scb, "0"), Path::new("s.toml")).is_ok());
+    let image = std::fs::read_to_string(common::repo_path("configs/mdc19-image.toml")).unwrap();
+    let e = Config::from_toml(
+        &with_angle(&image, "10"),
+        &common::repo_path("configs/x.toml"),
+    )
+    .expect_err("a turned image lattice must be rejected")
+    .to_string();
+    assert!(
+        e.contains("lattice_angle_deg") && e.contains("image"),
+        "{e}"
+    );
+}

@@ -87,3 +87,34 @@ fn undamped_elastic_lattice_conserves_energy() {
     );
     assert!(e.viscous_j < 1e-6 * e.work_in_j);
 }
+
+/// The horizontal diametral deformation (mm) per newton of load of an elastic specimen built on
+/// a lattice turned by `angle_deg`, once the top strip has travelled `travel_mm`.
+fn horizontal_compliance(angle_deg: f64, travel_mm: f64) -> f64 {
+    let mut config = common::elastic_config(50.8, 6.35);
+    config.model.contact_damping_ratio = 0.3;
+    config.specimen.lattice_angle_deg = Some(angle_deg);
+    let mut sim = Simulation::new(&config.to_params(), 3).unwrap();
+    while sim.telemetry().top_displacement_mm < travel_mm {
+        sim.advance(100);
+    }
+    let (top, bottom) = sim.loads();
+    sim.telemetry().horizontal_deformation_mm / (0.5 * (top + bottom))
+}
+
+#[test]
+fn turning_the_lattice_leaves_an_elastic_specimen_as_stiff() {
+    // A triangular lattice is elastically isotropic (six-fold symmetry), so turning it must not
+    // change how much a homogeneous elastic disc widens under a given load. (The travel is no
+    // measure of it: it holds the indentation of the discs that meet the strips, which the
+    // turn rearranges.)
+    let rows = horizontal_compliance(0.0, 0.25);
+    for angle in [15.0, 30.0] {
+        let turned = horizontal_compliance(angle, 0.25);
+        eprintln!("widening at {angle} degrees: {turned:.3e} mm/N against {rows:.3e} mm/N");
+        assert!(
+            (turned - rows).abs() < 0.01 * rows,
+            "{angle} degrees: {turned:.3e} mm/N, horizontal rows {rows:.3e} mm/N"
+        );
+    }
+}

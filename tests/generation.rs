@@ -6,20 +6,29 @@ use itsdem::model::material::{volumetrics, Material};
 use itsdem::model::specimen::{generate, hex_lattice};
 
 #[test]
-fn lattice_fills_the_circle_with_the_expected_count() {
+fn lattice_fills_the_circle_with_the_expected_count_at_any_angle() {
     let (radius, d) = (50.8e-3, 1.5e-3);
-    let sites = hex_lattice(radius, d);
-    // One site per hexagonal cell of area (√3/2) d².
-    let expected = std::f64::consts::PI * radius * radius / (3f64.sqrt() / 2.0 * d * d);
-    assert!(((sites.len() as f64 - expected) / expected).abs() < 0.01);
-    assert!(sites.iter().all(|p| p.length() <= radius));
-    // Nearest neighbours sit exactly one diameter apart.
-    let centre = sites.iter().position(|p| p.length() < 1e-12).unwrap();
-    let neighbours = sites
-        .iter()
-        .filter(|p| (p.distance(sites[centre]) - d).abs() < 1e-9)
-        .count();
-    assert_eq!(neighbours, 6);
+    let rows = hex_lattice(radius, d, 0.0);
+    for angle in [0.0, 0.3, std::f64::consts::FRAC_PI_6] {
+        let sites = hex_lattice(radius, d, angle);
+        // One site per hexagonal cell of area (√3/2) d².
+        let expected = std::f64::consts::PI * radius * radius / (3f64.sqrt() / 2.0 * d * d);
+        assert!(((sites.len() as f64 - expected) / expected).abs() < 0.01);
+        assert_eq!(sites.len(), rows.len());
+        assert!(sites.iter().all(|p| p.length() <= radius));
+        // Nearest neighbours sit exactly one diameter apart, one of them along the angle.
+        let centre = sites.iter().position(|p| p.length() < 1e-12).unwrap();
+        let neighbours: Vec<_> = sites
+            .iter()
+            .filter(|p| (p.distance(sites[centre]) - d).abs() < 1e-9)
+            .collect();
+        assert_eq!(neighbours.len(), 6, "angle {angle}");
+        let along = glam::DVec2::from_angle(angle) * d;
+        assert!(
+            neighbours.iter().any(|p| p.distance(along) < 1e-12),
+            "angle {angle}"
+        );
+    }
 }
 
 #[test]
@@ -98,6 +107,7 @@ fn a_particles_discs_are_numbered_together_and_everything_else_in_lattice_order(
     let sites = hex_lattice(
         params.specimen.diameter_m / 2.0,
         params.specimen.disc_diameter_m,
+        params.specimen.lattice_angle_rad,
     );
     let site_of = |i: usize| {
         sites
@@ -139,7 +149,7 @@ fn mean_void_cluster(config: &itsdem::config::Config) -> f64 {
     let params = config.to_params();
     let s = generate(&params, 3).unwrap();
     let d = params.specimen.disc_diameter_m;
-    let sites = hex_lattice(params.specimen.diameter_m / 2.0, d);
+    let sites = hex_lattice(params.specimen.diameter_m / 2.0, d, 0.0);
     let taken: std::collections::HashSet<(i64, i64)> = s
         .positions
         .iter()

@@ -208,6 +208,10 @@ pub struct SpecimenParams {
     /// Diameter of one air-void pore (m).
     pub void_diameter_m: f64,
     pub aggregate_min_size_m: f64,
+    /// Angle (rad) by which the disc lattice is turned from horizontal rows, counterclockwise:
+    /// 0 puts a lattice direction across the loaded diameter, π/6 along it (docs/model.md
+    /// §11.3).
+    pub lattice_angle_rad: f64,
     /// Sieve openings, largest first (m).
     pub sieves_m: Vec<f64>,
     /// Fraction passing each sieve (0..1).

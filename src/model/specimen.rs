@@ -99,16 +99,20 @@ impl Specimen {
             .filter(|(_, (_, m))| **m != Material::Steel)
             .map(|(i, (p, _))| (key(*p), i))
             .collect();
-        hex_lattice(spec.diameter_m / 2.0, spec.disc_diameter_m)
-            .into_iter()
-            .map(|p| match discs.get(&key(p)) {
-                None => Site::Void,
-                Some(&i) => match self.particle_of[i] {
-                    Some(k) => Site::Aggregate(k),
-                    None => Site::Mastic,
-                },
-            })
-            .collect()
+        hex_lattice(
+            spec.diameter_m / 2.0,
+            spec.disc_diameter_m,
+            spec.lattice_angle_rad,
+        )
+        .into_iter()
+        .map(|p| match discs.get(&key(p)) {
+            None => Site::Void,
+            Some(&i) => match self.particle_of[i] {
+                Some(k) => Site::Aggregate(k),
+                None => Site::Mastic,
+            },
+        })
+        .collect()
     }
 }
 
@@ -170,8 +174,12 @@ pub fn in_outline(params: &ModelParams, p: DVec2) -> bool {
     Shape::of(params).holds(p)
 }
 
-/// Centres of the triangular lattice with spacing `d` whose centres lie within `radius`.
-pub fn hex_lattice(radius: f64, d: f64) -> Vec<DVec2> {
+/// Centres of the triangular lattice with spacing `d` whose centres lie within `radius`, its
+/// rows turned by `angle` (rad, counterclockwise) from horizontal. The sites are those of the
+/// unturned lattice, in its order, each turned about the centre; at angle 0 they are exactly
+/// the unturned ones.
+pub fn hex_lattice(radius: f64, d: f64, angle: f64) -> Vec<DVec2> {
+    let turn = DVec2::from_angle(angle);
     let row = d * 3f64.sqrt() / 2.0;
     let rows = (radius / row).floor() as i64;
     let mut sites = Vec::new();
@@ -182,7 +190,7 @@ pub fn hex_lattice(radius: f64, d: f64) -> Vec<DVec2> {
         for k in -cols..=cols {
             let p = DVec2::new(k as f64 * d + offset, y);
             if p.length() <= radius {
-                sites.push(p);
+                sites.push(if angle == 0.0 { p } else { turn.rotate(p) });
             }
         }
     }
@@ -327,7 +335,7 @@ pub fn generate(params: &ModelParams, seed: u64) -> Result<Specimen, GenerationE
     let radius = spec.diameter_m / 2.0;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
 
-    let sites = hex_lattice(radius, d);
+    let sites = hex_lattice(radius, d, spec.lattice_angle_rad);
     if sites.is_empty() {
         return Err(GenerationError::NoDiscs {
             diameter_mm: spec.diameter_m * 1e3,
@@ -389,7 +397,11 @@ pub fn from_layout(
     target_aggregate_fraction: f64,
 ) -> Result<Specimen, GenerationError> {
     let spec = &params.specimen;
-    let sites = hex_lattice(spec.diameter_m / 2.0, spec.disc_diameter_m);
+    let sites = hex_lattice(
+        spec.diameter_m / 2.0,
+        spec.disc_diameter_m,
+        spec.lattice_angle_rad,
+    );
     if layout.len() != sites.len() {
         return Err(GenerationError::LayoutMismatch {
             expected: sites.len(),

@@ -19,15 +19,19 @@ pub fn pixel_at(face: &Face, x: f64, y: f64) -> (u32, u32) {
 /// whose pixel falls just outside the circle (the lattice's edge is not the circle's) is mastic.
 pub fn layout(face: &Face, params: &ModelParams) -> Vec<Site> {
     let spec = &params.specimen;
-    hex_lattice(spec.diameter_m / 2.0, spec.disc_diameter_m)
-        .iter()
-        .map(|p| {
-            let (u, v) = pixel_at(face, p.x, p.y);
-            match face.label(u, v) {
-                Label::Particle(k) => Site::Aggregate(k),
-                Label::Void => Site::Void,
-                Label::Mastic | Label::Outside => Site::Mastic,
-            }
-        })
-        .collect()
+    hex_lattice(
+        spec.diameter_m / 2.0,
+        spec.disc_diameter_m,
+        spec.lattice_angle_rad,
+    )
+    .iter()
+    .map(|p| {
+        let (u, v) = pixel_at(face, p.x, p.y);
+        match face.label(u, v) {
+            Label::Particle(k) => Site::Aggregate(k),
+            Label::Void => Site::Void,
+            Label::Mastic | Label::Outside => Site::Mastic,
+        }
+    })
+    .collect()
 }

@@ -107,7 +107,7 @@ pub fn overlay(
             ((half_width - y) * scale).round() as i32,
         )
     };
-    let sites = hex_lattice(radius, spec.disc_diameter_m);
+    let sites = hex_lattice(radius, spec.disc_diameter_m, spec.lattice_angle_rad);
     for (p, site) in sites.iter().zip(specimen.layout(params)) {
         if !in_outline(params, *p) {
             continue;
