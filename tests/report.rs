@@ -317,6 +317,17 @@ fn summary_md_states_the_its_and_the_broken_bonds() {
     );
     let ct = run.summary.ideal_ct.expect("the smoke run passes 65 %");
     assert!(md.contains(&format!("| {:.1} |", ct.ct_index)), "{md}");
+    // The smoke specimen snaps (65 % of the peak within 1.1 times its travel): its CT index
+    // comes with the warning, which names the run's own figures.
+    assert!(!pp.is_laboratory_like(), "{pp:?}");
+    assert!(
+        md.contains("**Not a laboratory curve.**")
+            && md.contains(&format!(
+                "this one falls to 65 % at {} times",
+                ratio(pp.ratio_65)
+            )),
+        "{md}"
+    );
 }
 
 #[test]

@@ -26,7 +26,22 @@ pub struct PostPeak {
     pub work_per_ligament_area_j_m2: f64,
 }
 
+/// The band of `ratio_65` a curve must fall in to be read as a laboratory one: wider than the
+/// laboratory IDEAL-CT curves' 1.66–1.96, which are of larger specimens at a slower rate.
+pub const LABORATORY_RATIO_65: (f64, f64) = (1.3, 2.5);
+/// The largest climb back (fraction of the peak) a laboratory curve shows: it falls smoothly.
+pub const LABORATORY_LARGEST_CLIMB: f64 = 0.05;
+
 impl PostPeak {
+    /// Whether the fall is one a laboratory would record: down to 65 % of the peak within
+    /// [`LABORATORY_RATIO_65`] of the travel at the peak, never climbing back by more than
+    /// [`LABORATORY_LARGEST_CLIMB`].
+    pub fn is_laboratory_like(&self) -> bool {
+        let (low, high) = LABORATORY_RATIO_65;
+        self.ratio_65.is_some_and(|r| (low..=high).contains(&r))
+            && self.largest_recovery <= LABORATORY_LARGEST_CLIMB
+    }
+
     /// Reads the figures off a history whose peak is the row at `peak_step`; `ligament_m2` is
     /// `D t` (m²).
     pub fn from_history(history: &[HistoryRow], peak_step: u64, ligament_m2: f64) -> Self {
@@ -349,8 +364,51 @@ mod tests {
             assert!((ratio.unwrap() - expected).abs() < 1e-9, "{f}: {ratio:?}");
         }
         assert_eq!(pp.largest_recovery, 0.0);
+        assert!(pp.is_laboratory_like(), "r65 1.7 and no climb: {pp:?}");
         // Triangle from the peak: ½ × 100 N × 2 mm = 0.1 J over 1e-4 m².
         assert!((pp.work_per_ligament_area_j_m2 - 1000.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_fall_is_a_laboratory_one_only_inside_the_band_of_its_65_percent_ratio() {
+        // Rise to 100 N at 1 mm, then a straight fall to zero at `end` mm: down to 65 % at
+        // 1 + 0.35 (end − 1) mm.
+        let fall_to = |end: f64| -> Vec<HistoryRow> {
+            (0..=1000)
+                .map(|k| {
+                    let u = k as f64 * end / 1000.0;
+                    let p = if u <= 1.0 {
+                        100.0 * u
+                    } else {
+                        100.0 * (end - u) / (end - 1.0)
+                    };
+                    row(k, u, p)
+                })
+                .collect()
+        };
+        let peak_step = |h: &[HistoryRow]| {
+            h.iter()
+                .max_by(|a, b| a.load_top_n.total_cmp(&b.load_top_n))
+                .unwrap()
+                .step
+        };
+        for (end, laboratory) in [(1.4, false), (2.0, true), (5.0, true), (6.0, false)] {
+            let h = fall_to(end);
+            let pp = PostPeak::from_history(&h, peak_step(&h), 1e-4);
+            let r65 = pp.ratio_65.unwrap();
+            assert!(
+                (r65 - (1.0 + 0.35 * (end - 1.0))).abs() < 0.01,
+                "{end}: {r65}"
+            );
+            assert_eq!(
+                pp.is_laboratory_like(),
+                laboratory,
+                "fall to {end} mm: {pp:?}"
+            );
+        }
+        // A run stopped before 65 % is not one.
+        let h: Vec<_> = fall_to(2.0).into_iter().take(510).collect();
+        assert!(!PostPeak::from_history(&h, peak_step(&h), 1e-4).is_laboratory_like());
     }
 
     #[test]
@@ -392,6 +450,7 @@ mod tests {
         let pp = PostPeak::from_history(&history, 100, 1e-4);
         assert!((pp.largest_recovery - 0.30).abs() < 1e-12);
         assert!(pp.ratio_65.is_some() && pp.ratio_85.is_some());
+        assert!(!pp.is_laboratory_like(), "a climb of 30 %: {pp:?}");
         let shallow: Vec<_> = triangle().into_iter().take(111).collect();
         assert_eq!(PostPeak::from_history(&shallow, 100, 1e-4).ratio_75, None);
     }

@@ -3,6 +3,7 @@
 use std::fmt::Write;
 
 use crate::model::measure::{HistoryRow, ResilientModulusReport, ScbReport, Summary};
+use crate::model::post_peak::{LABORATORY_LARGEST_CLIMB, LABORATORY_RATIO_65};
 
 /// The files `report` wrote next to summary.md, listed at its end.
 pub struct ReportFiles<'a> {
@@ -361,5 +362,19 @@ fn post_peak_md(md: &mut String, s: &Summary) {
         None => {
             let _ = writeln!(md, "Not computed: the load never fell to 65 % of the peak.");
         }
+    }
+    if s.ideal_ct.is_some() && !pp.is_laboratory_like() {
+        let (low, high) = LABORATORY_RATIO_65;
+        let _ = writeln!(
+            md,
+            "\n**Not a laboratory curve.** A curve a laboratory would recognise falls to 65 % of \
+             the peak at {low}–{high} times the travel at the peak (IDEAL-CT curves: 1.66–1.96) \
+             and never climbs back by more than {:.0} % of the peak; this one falls to 65 % at {} \
+             times and climbs back by {:.0} %. The CT index reads this fall, so it tells more \
+             about the model than about the mixture (docs/model.md §10–§11.3).",
+            100.0 * LABORATORY_LARGEST_CLIMB,
+            ratio(pp.ratio_65),
+            100.0 * pp.largest_recovery
+        );
     }
 }
