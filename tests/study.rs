@@ -769,3 +769,40 @@ fn a_resilient_modulus_study_predicts_the_modulus() {
     );
     assert!(!md.contains("kPa") && !md.contains("IDEAL-CT"), "{md}");
 }
+
+#[test]
+fn an_optional_field_the_config_leaves_out_can_be_varied() {
+    let dir = scratch("optional");
+    let head = "seeds = [1]\nsamples = 2\nmethod = \"lhs\"\n";
+    let vary = |field: &str, low: f64, high: f64| {
+        format!("[[vary]]\nfield = \"{field}\"\nlow = {low:?}\nhigh = {high:?}\n")
+    };
+    let body = format!(
+        "{head}{}{}",
+        vary("specimen.lattice_angle_deg", 10.0, 20.0),
+        vary("loading.strip_friction_coefficient", 0.1, 0.3)
+    );
+    let study = Study::load(&study_file(&dir, "optional.toml", &body)).unwrap();
+    let config = study.config_at(&[0.5, 0.5]).unwrap();
+    assert_eq!(config.specimen.lattice_angle_deg, Some(15.0));
+    let friction = config.loading.strip_friction_coefficient.unwrap();
+    assert!((friction - 0.2).abs() < 1e-12, "{friction}");
+    // Left out of the smoke config, both stay out of it.
+    let smoke = common::smoke_config();
+    assert_eq!(smoke.specimen.lattice_angle_deg, None);
+    assert_eq!(smoke.loading.strip_friction_coefficient, None);
+    // An optional field's end outside its own range is named as such, and a field no config
+    // has is still unknown.
+    let e = load_error(
+        &dir,
+        "angle_too_wide.toml",
+        &format!("{head}{}", vary("specimen.lattice_angle_deg", 10.0, 70.0)),
+    );
+    assert!(e.contains("high end") && e.contains("[0, 60)"), "{e}");
+    let e = load_error(
+        &dir,
+        "unknown.toml",
+        &format!("{head}{}", vary("specimen.lattice_tilt_deg", 10.0, 20.0)),
+    );
+    assert!(e.contains("no such config field"), "{e}");
+}

@@ -217,7 +217,12 @@ impl Study {
         if entry.field == "seed" {
             return Err("the specimen's seed is varied by `seeds`, not [[vary]]".into());
         }
-        let current = lookup(&self.base, &entry.field)?;
+        let current = match lookup(&self.base, &entry.field) {
+            Ok(value) => value.clone(),
+            Err(missing) => self
+                .optional_number(&entry.field, &entry.low)
+                .ok_or(missing)?,
+        };
         let number = |v: &Value, end: &str| match v {
             Value::Float(x) => Ok(*x),
             Value::Integer(x) => Ok(*x as f64),
@@ -241,7 +246,7 @@ impl Study {
             }
             items.iter().map(|x| number(x, end)).collect()
         };
-        let range = match current {
+        let range = match &current {
             Value::Float(_) | Value::Integer(_) => Range::Scalar {
                 low: number(&entry.low, "low")?,
                 high: number(&entry.high, "high")?,
@@ -285,6 +290,18 @@ impl Study {
             }
         }
         Ok(range)
+    }
+
+    /// A number for an optional field that the config leaves out (its canonical text has no
+    /// line for it, e.g. `specimen.lattice_angle_deg`): `Some` when the config accepts the
+    /// field set to 0 or to the entry's `low`, `None` when it knows no such numeric field.
+    fn optional_number(&self, path: &str, low: &Value) -> Option<Value> {
+        [Value::Float(0.0), low.clone()].into_iter().find(|probe| {
+            let mut table = self.base.clone();
+            set(&mut table, path, probe.clone()).is_ok()
+                && toml::to_string(&table)
+                    .is_ok_and(|text| Config::from_toml(&text, &self.config_path).is_ok())
+        })
     }
 
     /// The config with each of the given fields at its place `u` in its range.
@@ -345,7 +362,8 @@ fn no_such_field(path: &str, key: &str, table: &toml::Table) -> String {
     )
 }
 
-/// Sets the value at a dotted path, which exists.
+/// Sets the value at a dotted path whose parent tables exist, adding the last key if the table
+/// leaves it out (an optional field; the config's parser then judges it).
 fn set(table: &mut toml::Table, path: &str, new: Value) -> Result<(), String> {
     let (parents, last) = match path.rsplit_once('.') {
         Some((parents, last)) => (Some(parents), last),
@@ -358,11 +376,6 @@ fn set(table: &mut toml::Table, path: &str, new: Value) -> Result<(), String> {
             _ => return Err(format!("no such config field `{path}`")),
         };
     }
-    match current.get_mut(last) {
-        Some(slot) => {
-            *slot = new;
-            Ok(())
-        }
-        None => Err(format!("no such config field `{path}`")),
-    }
+    current.insert(last.to_string(), new);
+    Ok(())
 }
