@@ -618,14 +618,14 @@ impl Config {
                     ),
                 ));
             }
-            let fixed_rows = if s.image.is_some() {
+            let built_on_rows = if s.image.is_some() {
                 Some("a specimen read from an image (its pixels map onto horizontal rows)")
             } else if self.test.kind == TestKind::Scb {
                 Some("the semi-circular bending test (its flat face and notch follow a row)")
             } else {
                 None
             };
-            if let (Some(what), true) = (fixed_rows, angle != 0.0) {
+            if let Some(what) = built_on_rows.filter(|_| angle != 0.0) {
                 return Err(invalid(
                     "specimen.lattice_angle_deg",
                     format!("cannot turn the lattice of {what}; remove it or set 0"),

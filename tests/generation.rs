@@ -3,7 +3,7 @@
 mod common;
 
 use itsdem::model::material::{volumetrics, Material};
-use itsdem::model::specimen::{generate, hex_lattice};
+use itsdem::model::specimen::{generate, hex_lattice, specimen_lattice};
 
 #[test]
 fn lattice_fills_the_circle_with_the_expected_count_at_any_angle() {
@@ -104,11 +104,7 @@ fn a_particles_discs_are_numbered_together_and_everything_else_in_lattice_order(
     let config = itsdem::config::Config::load(&common::repo_path("configs/mdc19.toml")).unwrap();
     let params = config.to_params();
     let s = generate(&params, 1).unwrap();
-    let sites = hex_lattice(
-        params.specimen.diameter_m / 2.0,
-        params.specimen.disc_diameter_m,
-        params.specimen.lattice_angle_rad,
-    );
+    let sites = specimen_lattice(&params.specimen);
     let site_of = |i: usize| {
         sites
             .iter()

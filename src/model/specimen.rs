@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::model::fixtures::{self, Facing};
 use crate::model::material::{passing_at, volumetrics, Material};
-use crate::model::params::{ModelParams, ScbParams, ScbSupports, TestParams};
+use crate::model::params::{ModelParams, ScbParams, ScbSupports, SpecimenParams, TestParams};
 
 /// A fixture of the test: its steel discs (indices into the specimen's `positions`, its last
 /// ones) and the axle (m) it turns freely about, if it turns; one without an axle (a strip,
@@ -86,7 +86,7 @@ pub enum Site {
 }
 
 impl Specimen {
-    /// Every lattice site of the specimen, in [`hex_lattice`] order: what [`from_layout`]
+    /// Every lattice site of the specimen, in [`specimen_lattice`] order: what [`from_layout`]
     /// builds the specimen from.
     pub fn layout(&self, params: &ModelParams) -> Vec<Site> {
         let spec = &params.specimen;
@@ -99,20 +99,16 @@ impl Specimen {
             .filter(|(_, (_, m))| **m != Material::Steel)
             .map(|(i, (p, _))| (key(*p), i))
             .collect();
-        hex_lattice(
-            spec.diameter_m / 2.0,
-            spec.disc_diameter_m,
-            spec.lattice_angle_rad,
-        )
-        .into_iter()
-        .map(|p| match discs.get(&key(p)) {
-            None => Site::Void,
-            Some(&i) => match self.particle_of[i] {
-                Some(k) => Site::Aggregate(k),
-                None => Site::Mastic,
-            },
-        })
-        .collect()
+        specimen_lattice(spec)
+            .into_iter()
+            .map(|p| match discs.get(&key(p)) {
+                None => Site::Void,
+                Some(&i) => match self.particle_of[i] {
+                    Some(k) => Site::Aggregate(k),
+                    None => Site::Mastic,
+                },
+            })
+            .collect()
     }
 }
 
@@ -195,6 +191,16 @@ pub fn hex_lattice(radius: f64, d: f64, angle: f64) -> Vec<DVec2> {
         }
     }
     sites
+}
+
+/// The lattice sites of the specimen `spec` describes: [`hex_lattice`] of its radius, its disc
+/// diameter and its lattice angle.
+pub fn specimen_lattice(spec: &SpecimenParams) -> Vec<DVec2> {
+    hex_lattice(
+        spec.diameter_m / 2.0,
+        spec.disc_diameter_m,
+        spec.lattice_angle_rad,
+    )
 }
 
 /// A coarse aggregate particle: a circle that claims the lattice discs inside it.
@@ -335,7 +341,7 @@ pub fn generate(params: &ModelParams, seed: u64) -> Result<Specimen, GenerationE
     let radius = spec.diameter_m / 2.0;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
 
-    let sites = hex_lattice(radius, d, spec.lattice_angle_rad);
+    let sites = specimen_lattice(spec);
     if sites.is_empty() {
         return Err(GenerationError::NoDiscs {
             diameter_mm: spec.diameter_m * 1e3,
@@ -388,8 +394,8 @@ pub fn generate(params: &ModelParams, seed: u64) -> Result<Specimen, GenerationE
     )
 }
 
-/// Builds the specimen whose lattice sites, in the order of [`hex_lattice`] for the specimen's
-/// radius and disc size, are `layout`. `target_aggregate_fraction` is the aggregate area
+/// Builds the specimen whose lattice sites, in the order of [`specimen_lattice`], are
+/// `layout`. `target_aggregate_fraction` is the aggregate area
 /// fraction of whatever the layout was read from, reported beside the one the lattice reaches.
 pub fn from_layout(
     params: &ModelParams,
@@ -397,11 +403,7 @@ pub fn from_layout(
     target_aggregate_fraction: f64,
 ) -> Result<Specimen, GenerationError> {
     let spec = &params.specimen;
-    let sites = hex_lattice(
-        spec.diameter_m / 2.0,
-        spec.disc_diameter_m,
-        spec.lattice_angle_rad,
-    );
+    let sites = specimen_lattice(spec);
     if layout.len() != sites.len() {
         return Err(GenerationError::LayoutMismatch {
             expected: sites.len(),

@@ -2,7 +2,7 @@
 //! under its centre, so that a phase's expected share of the sites is its share of the area.
 
 use crate::model::params::ModelParams;
-use crate::model::specimen::{hex_lattice, Site};
+use crate::model::specimen::{specimen_lattice, Site};
 
 use super::{Face, Label};
 
@@ -15,23 +15,18 @@ pub fn pixel_at(face: &Face, x: f64, y: f64) -> (u32, u32) {
     (clamp(u, face.width), clamp(v, face.height))
 }
 
-/// The site of every lattice point of `params`' specimen, in [`hex_lattice`] order. A site
+/// The site of every lattice point of `params`' specimen, in [`specimen_lattice`] order. A site
 /// whose pixel falls just outside the circle (the lattice's edge is not the circle's) is mastic.
 pub fn layout(face: &Face, params: &ModelParams) -> Vec<Site> {
-    let spec = &params.specimen;
-    hex_lattice(
-        spec.diameter_m / 2.0,
-        spec.disc_diameter_m,
-        spec.lattice_angle_rad,
-    )
-    .iter()
-    .map(|p| {
-        let (u, v) = pixel_at(face, p.x, p.y);
-        match face.label(u, v) {
-            Label::Particle(k) => Site::Aggregate(k),
-            Label::Void => Site::Void,
-            Label::Mastic | Label::Outside => Site::Mastic,
-        }
-    })
-    .collect()
+    specimen_lattice(&params.specimen)
+        .iter()
+        .map(|p| {
+            let (u, v) = pixel_at(face, p.x, p.y);
+            match face.label(u, v) {
+                Label::Particle(k) => Site::Aggregate(k),
+                Label::Void => Site::Void,
+                Label::Mastic | Label::Outside => Site::Mastic,
+            }
+        })
+        .collect()
 }

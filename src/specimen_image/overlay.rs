@@ -8,7 +8,7 @@ use image::{Rgb, RgbImage};
 use imageproc::drawing::{draw_filled_circle_mut, draw_hollow_circle_mut};
 
 use crate::model::params::ModelParams;
-use crate::model::specimen::{hex_lattice, in_outline, Site, Specimen};
+use crate::model::specimen::{in_outline, specimen_lattice, Site, Specimen};
 
 use super::lattice::pixel_at;
 use super::{Face, Label};
@@ -107,7 +107,7 @@ pub fn overlay(
             ((half_width - y) * scale).round() as i32,
         )
     };
-    let sites = hex_lattice(radius, spec.disc_diameter_m, spec.lattice_angle_rad);
+    let sites = specimen_lattice(spec);
     for (p, site) in sites.iter().zip(specimen.layout(params)) {
         if !in_outline(params, *p) {
             continue;

@@ -15,7 +15,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::model::params::ModelParams;
-use crate::model::specimen::{hex_lattice, Site, Specimen};
+use crate::model::specimen::{specimen_lattice, Site, Specimen};
 
 /// Background around the face, as a plain light table or scanner lid.
 const BACKGROUND: [f64; 3] = [232.0, 230.0, 224.0];
@@ -38,7 +38,7 @@ pub fn render_face(
     let size = ((2.0 * radius * (1.0 + 2.0 * MARGIN)) / m_per_px).ceil() as u32;
     let centre = 0.5 * f64::from(size - 1);
 
-    let sites = hex_lattice(radius, d, spec.lattice_angle_rad);
+    let sites = specimen_lattice(spec);
     let layout = specimen.layout(params);
     let key = |p: DVec2| (p.x.to_bits(), p.y.to_bits());
     let site_at: HashMap<(u64, u64), Site> = sites
