@@ -298,10 +298,14 @@ impl Study {
     fn optional_number(&self, path: &str, low: &Value) -> Option<Value> {
         [Value::Float(0.0), low.clone()].into_iter().find(|probe| {
             let mut table = self.base.clone();
-            set(&mut table, path, probe.clone()).is_ok()
-                && toml::to_string(&table)
-                    .is_ok_and(|text| Config::from_toml(&text, &self.config_path).is_ok())
+            set(&mut table, path, probe.clone()).is_ok() && self.read(&table).is_ok()
         })
+    }
+
+    /// The config of `table`, read and validated as `itsdem simulate` reads a file.
+    fn read(&self, table: &toml::Table) -> Result<Config> {
+        let text = toml::to_string(table)?;
+        Config::from_toml(&text, &self.config_path).map_err(Into::into)
     }
 
     /// The config with each of the given fields at its place `u` in its range.
@@ -310,8 +314,7 @@ impl Study {
         for (vary, u) in values {
             set(&mut table, &vary.field, vary.value_at(*u)).map_err(|e| anyhow!(e))?;
         }
-        let text = toml::to_string(&table)?;
-        Config::from_toml(&text, &self.config_path).map_err(Into::into)
+        self.read(&table)
     }
 
     /// The config of a design point: field j at `point[j]` of its range.
