@@ -114,9 +114,7 @@ fn body_sides(sim: &Simulation) -> Vec<DVec2> {
 fn dump_state(sim: &Simulation, path: &std::path::Path) -> Result<()> {
     use std::fmt::Write;
     let mut out = String::from("xi,yi,xj,yj,damage,broken,normal_n\n");
-    let x = sim.positions();
-    for (link, (_, _, on_j)) in sim.links().iter().zip(sim.pair_forces()) {
-        let (a, b) = (x[link.i as usize], x[link.j as usize]);
+    for (link, (a, b, on_j)) in sim.links().iter().zip(sim.pair_forces()) {
         let normal = -on_j.dot((b - a).normalize());
         let broken = u8::from(link.status != itsdem::model::links::BondStatus::Intact);
         writeln!(
