@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::model::params::{
     BondCompression, BurgersDamage, BurgersParams, ElasticParams, FractureParams, LoadingParams,
     MasticSteelLaw, MixedMode, ModelParams, NumericsParams, ResilientModulusParams, ScbParams,
-    ShearStrength, SpecimenParams, StiffnessReading, TestParams,
+    ShearStrength, Softening, SpecimenParams, StiffnessReading, TestParams,
 };
 /// The lab tests a config can choose (`[test] kind`) and semi-circular bending's supports
 /// (`[test.scb] supports`), defined with the model's parameters.
@@ -329,6 +329,26 @@ fn default_max_travel() -> f64 {
     20.0
 }
 
+/// `model.softening`: the shape of the bonds' softening branch.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SofteningShape {
+    #[default]
+    Linear,
+    TwoBranch,
+}
+
+impl SofteningShape {
+    fn is_linear(&self) -> bool {
+        *self == SofteningShape::Linear
+    }
+}
+
+/// Two-branch softening's drop (µm) when `model.softening_drop_um` is not given.
+pub const DEFAULT_SOFTENING_DROP_UM: f64 = 16.0;
+/// Two-branch softening's residual when `model.softening_residual_fraction` is not given.
+pub const DEFAULT_SOFTENING_RESIDUAL: f64 = 0.3;
+
 /// Choices the paper leaves open (see docs/model.md).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -336,6 +356,18 @@ pub struct ModelOptions {
     pub stiffness_reading: StiffnessReading,
     pub mixed_mode: MixedMode,
     pub bond_compression: BondCompression,
+    /// Shape of the bonds' softening branch: "linear" (the paper's bilinear law, the default)
+    /// or "two_branch" (a steep drop, then a tail; docs/model.md §11.4).
+    #[serde(skip_serializing_if = "SofteningShape::is_linear")]
+    pub softening: SofteningShape,
+    /// Two-branch softening: the opening over which a bond's force drops from its strength to
+    /// the residual (µm); default 16.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub softening_drop_um: Option<f64>,
+    /// Two-branch softening: the force at the end of the drop as a fraction of the strength;
+    /// default 0.3.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub softening_residual_fraction: Option<f64>,
     pub burgers_damage: BurgersDamage,
     pub shear_strength: ShearStrength,
     pub mastic_steel_contact: MasticSteelLaw,
@@ -352,12 +384,30 @@ pub struct ModelOptions {
     pub mass_scale: f64,
 }
 
+impl ModelOptions {
+    /// The softening shape in SI, with the two-branch defaults filled in.
+    fn softening_params(&self) -> Softening {
+        match self.softening {
+            SofteningShape::Linear => Softening::Linear,
+            SofteningShape::TwoBranch => Softening::TwoBranch {
+                drop_opening_m: self.softening_drop_um.unwrap_or(DEFAULT_SOFTENING_DROP_UM) * UM,
+                residual: self
+                    .softening_residual_fraction
+                    .unwrap_or(DEFAULT_SOFTENING_RESIDUAL),
+            },
+        }
+    }
+}
+
 impl Default for ModelOptions {
     fn default() -> Self {
         ModelOptions {
             stiffness_reading: StiffnessReading::Modulus,
             mixed_mode: MixedMode::Coupled,
             bond_compression: BondCompression::Full,
+            softening: SofteningShape::Linear,
+            softening_drop_um: None,
+            softening_residual_fraction: None,
             burgers_damage: BurgersDamage::Softens,
             shear_strength: ShearStrength::MohrCoulomb,
             mastic_steel_contact: MasticSteelLaw::Hertz,
@@ -508,6 +558,7 @@ fn resolve_image(image: &mut ImageConfig, config_path: &Path) -> Result<(), Conf
 
 const MM: f64 = 1e-3;
 const KPA: f64 = 1e3;
+const UM: f64 = 1e-6;
 
 impl Config {
     /// Reads, parses and validates a config file. A face image's path is made absolute (it
@@ -726,6 +777,7 @@ impl Config {
                 ),
             ));
         }
+        self.validate_softening((kn, ks), path)?;
         for (name, solid) in [("aggregate", &self.aggregate), ("steel", &self.steel)] {
             positive(
                 &format!("{name}.youngs_modulus_gpa"),
@@ -793,6 +845,71 @@ impl Config {
         }
         positive("output.record_every_mm", self.output.record_every_mm)?;
         self.validate_test(path)
+    }
+
+    /// The two-branch numbers: given only with `softening = "two_branch"`, a residual in (0, 1),
+    /// and a drop that leaves the tail some energy in both modes, `(1 + ρ) w₁ < 2G/S − S/K`
+    /// with `K` the softest bond stiffness `(kn, ks)` (kPa/mm).
+    fn validate_softening(&self, (kn, ks): (f64, f64), path: &Path) -> Result<(), ConfigError> {
+        let invalid = |field: &str, problem: String| ConfigError::Invalid {
+            path: path.to_path_buf(),
+            field: format!("model.{field}"),
+            problem,
+        };
+        let m = &self.model;
+        if m.softening == SofteningShape::Linear {
+            for (field, given) in [
+                ("softening_drop_um", m.softening_drop_um.is_some()),
+                (
+                    "softening_residual_fraction",
+                    m.softening_residual_fraction.is_some(),
+                ),
+            ] {
+                if given {
+                    return Err(invalid(
+                        field,
+                        "applies only with softening = \"two_branch\"; remove it or set that"
+                            .to_string(),
+                    ));
+                }
+            }
+            return Ok(());
+        }
+        let residual = m
+            .softening_residual_fraction
+            .unwrap_or(DEFAULT_SOFTENING_RESIDUAL);
+        if !(residual > 0.0 && residual < 1.0) {
+            return Err(invalid(
+                "softening_residual_fraction",
+                format!("must be between 0 and 1 (exclusive), got {residual}"),
+            ));
+        }
+        let drop_um = m.softening_drop_um.unwrap_or(DEFAULT_SOFTENING_DROP_UM);
+        if !(drop_um.is_finite() && drop_um > 0.0) {
+            return Err(invalid(
+                "softening_drop_um",
+                format!("must be positive, got {drop_um}"),
+            ));
+        }
+        let f = &self.fracture;
+        for (mode, strength, energy, stiffness) in [
+            ("Gn", f.sn_max_kpa, f.gn_kpa_mm, kn),
+            ("Gs", f.ss_max_kpa, f.gs_kpa_mm, ks),
+        ] {
+            let widest_um =
+                (2.0 * energy / strength - strength / stiffness) / (1.0 + residual) * 1e3;
+            if drop_um >= widest_um {
+                return Err(invalid(
+                    "softening_drop_um",
+                    format!(
+                        "{drop_um} µm is too wide: with residual {residual} a drop that wide \
+                         would hold more than the fracture energy {mode} allows; it must be \
+                         below {widest_um:.1} µm"
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     fn validate_test(&self, path: &Path) -> Result<(), ConfigError> {
@@ -997,6 +1114,7 @@ impl Config {
                 stiffness_reading: self.model.stiffness_reading,
                 mixed_mode: self.model.mixed_mode,
                 bond_compression: self.model.bond_compression,
+                softening: self.model.softening_params(),
                 burgers_damage: self.model.burgers_damage,
                 shear_strength: self.model.shear_strength,
                 mastic_steel_law: self.model.mastic_steel_contact,

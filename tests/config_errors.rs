@@ -5,6 +5,7 @@ mod common;
 use std::path::Path;
 
 use itsdem::config::Config;
+use itsdem::model::params::Softening;
 
 fn smoke_text() -> String {
     std::fs::read_to_string(common::repo_path("configs/smoke.toml")).unwrap()
@@ -283,4 +284,79 @@ fn the_lattice_angle_is_checked_and_stays_out_of_old_configs() {
         e.contains("lattice_angle_deg") && e.contains("image"),
         "{e}"
     );
+}
+
+#[test]
+fn two_branch_softening_is_checked_and_stays_out_of_old_configs() {
+    let with_model_lines = |lines: &str| {
+        replace_line(
+            &smoke_text(),
+            "bond_area_factor",
+            &format!("bond_area_factor = 0.42507\n{lines}"),
+        )
+    };
+    let config = Config::from_toml(&smoke_text(), Path::new("smoke.toml")).unwrap();
+    assert_eq!(config.to_params().numerics.softening, Softening::Linear);
+    assert!(!config.to_toml().contains("softening"));
+    // The defaults are filled in, in metres; a given drop is converted from µm.
+    let two = |lines: &str| {
+        Config::from_toml(&with_model_lines(lines), Path::new("t.toml"))
+            .unwrap()
+            .to_params()
+            .numerics
+            .softening
+    };
+    let defaults = two("softening = \"two_branch\"");
+    let Softening::TwoBranch {
+        drop_opening_m,
+        residual,
+    } = defaults
+    else {
+        panic!("{defaults:?}")
+    };
+    assert!((drop_opening_m - 16e-6).abs() < 1e-18 && residual == 0.3);
+    assert_eq!(
+        two("softening = \"two_branch\"\nsoftening_drop_um = 8\nsoftening_residual_fraction = 0.5"),
+        Softening::TwoBranch {
+            drop_opening_m: 8e-6,
+            residual: 0.5
+        }
+    );
+    let hashed = Config::from_toml(
+        &with_model_lines("softening = \"two_branch\""),
+        Path::new("t.toml"),
+    )
+    .unwrap();
+    assert_ne!(hashed.hash(), config.hash());
+    for (lines, wanted) in [
+        ("softening_drop_um = 8", "applies only with softening"),
+        (
+            "softening_residual_fraction = 0.3",
+            "applies only with softening",
+        ),
+        (
+            "softening = \"two_branch\"\nsoftening_residual_fraction = 1",
+            "between 0 and 1",
+        ),
+        (
+            "softening = \"two_branch\"\nsoftening_residual_fraction = 0",
+            "between 0 and 1",
+        ),
+        (
+            "softening = \"two_branch\"\nsoftening_drop_um = -2",
+            "must be positive",
+        ),
+        // Gs = 220 J/m², Ss = 0.8 MPa: the shear mode allows the narrower drop.
+        (
+            "softening = \"two_branch\"\nsoftening_drop_um = 600",
+            "too wide",
+        ),
+        ("softening = \"steep\"", "softening"),
+    ] {
+        let e = error_of(&with_model_lines(lines));
+        assert!(
+            e.contains("softening") && e.contains(wanted),
+            "{lines}: {e}"
+        );
+    }
 }

@@ -7,7 +7,7 @@ use itsdem::model::contact::hertz::HertzLaw;
 use itsdem::model::contacts::{Contact, ContactLaw};
 use itsdem::model::links::{Kinematics, Link, LinkKind, LinkLaw};
 use itsdem::model::measure::StepDissipation;
-use itsdem::model::params::{BondCompression, BurgersDamage, MixedMode};
+use itsdem::model::params::{BondCompression, BurgersDamage, MixedMode, Softening};
 
 const R: f64 = 0.75e-3;
 const DT: f64 = 1e-7;
@@ -99,6 +99,7 @@ fn link_law() -> LinkLaw {
             (440.0 * area, 220.0 * area),
             MixedMode::Coupled,
             BondCompression::Full,
+            Softening::Linear,
         ),
         burgers_normal: BurgersElement::new(3e5, 800.0, 4e4, 25.0, DT),
         burgers_shear: BurgersElement::new(1.5e5, 400.0, 2e4, 12.5, DT),

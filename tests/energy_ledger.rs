@@ -2,6 +2,7 @@
 
 mod common;
 
+use itsdem::config::SofteningShape;
 use itsdem::model::measure::StopReason;
 use itsdem::model::params::BondCompression;
 use itsdem::model::Simulation;
@@ -62,4 +63,25 @@ fn telemetry_shows_filtered_loads_that_never_exceed_the_peak() {
         seen_rows = sim.history().len();
     }
     assert!(seen_rows > 100);
+}
+
+#[test]
+fn ledger_closes_with_two_branch_softening() {
+    // The steep drop releases a bond's stored energy at once; each broken bond still books at
+    // least its G·A, because the two lines enclose the same area as the one.
+    let mut config = common::smoke_config();
+    config.model.softening = SofteningShape::TwoBranch;
+    let params = config.to_params();
+    let mut sim = Simulation::new(&params, 2).unwrap();
+    sim.advance(u64::MAX);
+    assert_eq!(sim.stop_reason(), Some(StopReason::PostPeak10Pct));
+    let e = sim.energy_report();
+    assert!(e.balance_error < 0.01, "{e:?}");
+    assert!(sim.broken().total() > 0);
+    let f = &params.fracture;
+    let area = params.numerics.bond_area_factor
+        * params.specimen.disc_diameter_m
+        * params.specimen.thickness_m;
+    let least = sim.broken().total() as f64 * f.gn_j_per_m2.min(f.gs_j_per_m2) * area;
+    assert!(e.fracture_j >= 0.99 * least, "{} < {least}", e.fracture_j);
 }

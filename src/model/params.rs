@@ -140,6 +140,24 @@ pub enum BondCompression {
     Burgers,
 }
 
+/// The shape of a bond's softening branch, from its strength at the onset opening `δ₀` to
+/// nothing at the final opening `δ_c`; every shape encloses the same `G A` (docs/model.md
+/// §3.1 and §11.4).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Softening {
+    /// One straight line from `F_max` at `δ₀` to zero at `δ_c = 2 G A / F_max` (the paper).
+    Linear,
+    /// Two straight lines: from `F_max` at `δ₀` down to `residual · F_max` at
+    /// `δ₀ + drop_opening_m`, then a tail to zero at the opening that makes the area `G A`.
+    TwoBranch {
+        /// Opening over which the force falls to the residual (m).
+        drop_opening_m: f64,
+        /// Force at the end of the drop, as a fraction of the strength (0 < residual < 1).
+        residual: f64,
+    },
+}
+
 /// Whether a link's Burgers element loses its section with the bond's damage.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -240,6 +258,7 @@ pub struct NumericsParams {
     pub stiffness_reading: StiffnessReading,
     pub mixed_mode: MixedMode,
     pub bond_compression: BondCompression,
+    pub softening: Softening,
     pub burgers_damage: BurgersDamage,
     pub shear_strength: ShearStrength,
     pub mastic_steel_law: MasticSteelLaw,

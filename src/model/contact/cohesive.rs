@@ -7,6 +7,12 @@
 //! `δ₀`, falls linearly to zero at `δ_c`, encloses `G A` (J) and unloads along the secant to
 //! the origin.
 //!
+//! Two-branch softening (optional, [`Softening::TwoBranch`]): the envelope falls from `F_max`
+//! at `δ₀` to `ρ F_max` at `δ₁ = δ₀ + w₁` (the drop, `w₁` in metres), then along a tail to zero
+//! at `δ_c = δ₁ + (2 G A / F_max − δ₀ − (1 + ρ) w₁) / ρ`, so that it still encloses `G A`. In
+//! units of `δ₀` (`s = κ/δ₀ − 1`) the force is `F/F_max = 1 − (1 − ρ) s / s₁` on the drop and
+//! `ρ (s_c − s)/(s_c − s₁)` on the tail, and the damage `D = 1 − (F/F_max) δ₀/κ`.
+//!
 //! Mixed mode ([`MixedMode::Coupled`]): with `a_n = ⟨δ_n⟩/δ_n0` and `a_s = |δ_s|/δ_s0`, the
 //! driver is `λ = √(a_n² + a_s²)` (quadratic onset: `(F_n/F_n,max)² + (F_s/F_s,max)² = 1`), its
 //! final value interpolates the pure modes by the mix, `λ_c = (a_n² λ_cn + a_s² λ_cs)/λ²`, and one
@@ -24,7 +30,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::model::params::{BondCompression, MixedMode};
+use crate::model::params::{BondCompression, MixedMode, Softening};
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CohesiveLaw {
@@ -40,13 +46,19 @@ pub struct CohesiveLaw {
     pub dsc: f64,
     pub mixed_mode: MixedMode,
     pub compression: BondCompression,
+    pub softening: Softening,
     inv_dn0: f64,
     inv_ds0: f64,
     /// `μ k_n / F_s,max` (1/m): the growth of the shear strength factor per metre of
     /// compressive opening; 0 without pressure dependence.
     shear_confinement: f64,
+    /// Final over onset opening, normal and shear.
     ratio_cn: f64,
     ratio_cs: f64,
+    /// Two-branch softening: the drop's width over the onset opening, normal and shear (0 for
+    /// linear softening).
+    drop_n: f64,
+    drop_s: f64,
 }
 
 /// Damage history of one bond.
@@ -89,16 +101,33 @@ pub enum FailureMode {
 
 impl CohesiveLaw {
     /// Builds the law from strengths (N), stiffnesses (N/m) and fracture energies per bond (J).
-    /// `stiffness`, `strength` and `energy` are (normal, shear) pairs.
+    /// `stiffness`, `strength` and `energy` are (normal, shear) pairs. A two-branch drop wider
+    /// than the energy allows (`(1 + ρ) w₁ ≥ 2 G A / F_max − δ₀`, refused by config validation)
+    /// is narrowed to that limit, where the tail vanishes.
     pub fn new(
         (k_n, k_s): (f64, f64),
         (fn_max, fs_max): (f64, f64),
         (gn_bond, gs_bond): (f64, f64),
         mixed_mode: MixedMode,
         compression: BondCompression,
+        softening: Softening,
     ) -> Self {
-        let (dn0, dnc) = (fn_max / k_n, 2.0 * gn_bond / fn_max);
-        let (ds0, dsc) = (fs_max / k_s, 2.0 * gs_bond / fs_max);
+        let (dn0, linear_dnc) = (fn_max / k_n, 2.0 * gn_bond / fn_max);
+        let (ds0, linear_dsc) = (fs_max / k_s, 2.0 * gs_bond / fs_max);
+        // (final opening, drop width) of one mode for the softening shape.
+        let shape = |d0: f64, linear_dc: f64| match softening {
+            Softening::Linear => (linear_dc, 0.0),
+            Softening::TwoBranch {
+                drop_opening_m,
+                residual,
+            } => {
+                let drop = drop_opening_m.min((linear_dc - d0) / (1.0 + residual));
+                let tail = (linear_dc - d0 - (1.0 + residual) * drop) / residual;
+                (d0 + drop + tail, drop)
+            }
+        };
+        let (dnc, drop_n) = shape(dn0, linear_dnc);
+        let (dsc, drop_s) = shape(ds0, linear_dsc);
         CohesiveLaw {
             k_n,
             k_s,
@@ -108,11 +137,14 @@ impl CohesiveLaw {
             dsc,
             mixed_mode,
             compression,
+            softening,
             inv_dn0: 1.0 / dn0,
             inv_ds0: 1.0 / ds0,
             shear_confinement: 0.0,
             ratio_cn: dnc / dn0,
             ratio_cs: dsc / ds0,
+            drop_n: drop_n / dn0,
+            drop_s: drop_s / ds0,
         }
     }
 
@@ -122,15 +154,29 @@ impl CohesiveLaw {
         self
     }
 
-    /// Damage of one mode after the largest ratio `kappa` = opening / onset opening.
+    /// Damage of one mode after the largest ratio `kappa` = opening / onset opening, with the
+    /// final ratio `ratio_c` and, for two-branch softening, a drop `drop` onset openings wide.
     #[inline]
-    fn mode_damage(kappa: f64, ratio_c: f64) -> f64 {
+    fn mode_damage(&self, kappa: f64, ratio_c: f64, drop: f64) -> f64 {
         if kappa <= 1.0 {
             0.0
         } else if kappa >= ratio_c {
             1.0
         } else {
-            ratio_c * (kappa - 1.0) / (kappa * (ratio_c - 1.0))
+            match self.softening {
+                Softening::Linear => ratio_c * (kappa - 1.0) / (kappa * (ratio_c - 1.0)),
+                Softening::TwoBranch { residual, .. } => {
+                    let s = kappa - 1.0;
+                    let force = if s <= drop {
+                        1.0 - (1.0 - residual) * s / drop
+                    } else {
+                        // Within [0, residual], should rounding put `s` past a drop that
+                        // was narrowed to the whole shape (no tail).
+                        residual * ((ratio_c - kappa) / (ratio_c - 1.0 - drop)).clamp(0.0, 1.0)
+                    };
+                    1.0 - force / kappa
+                }
+            }
         }
     }
 
@@ -163,10 +209,12 @@ impl CohesiveLaw {
                 if lambda2 > state.kappa_n * state.kappa_n && lambda2 > 1.0 {
                     let lambda = lambda2.sqrt();
                     state.kappa_n = lambda;
-                    let ratio_c = (a_n * a_n * (self.dnc / self.dn0)
-                        + a_s * a_s * (self.dsc / self.ds0))
-                        / lambda2;
-                    let d = Self::mode_damage(lambda, ratio_c).max(state.damage_n);
+                    let mix = |normal: f64, shear: f64| {
+                        (a_n * a_n * normal + a_s * a_s * shear) / lambda2
+                    };
+                    let ratio_c = mix(self.ratio_cn, self.ratio_cs);
+                    let drop = mix(self.drop_n, self.drop_s);
+                    let d = self.mode_damage(lambda, ratio_c, drop).max(state.damage_n);
                     state.damage_n = d;
                     state.damage_s = d;
                 }
@@ -174,11 +222,11 @@ impl CohesiveLaw {
             MixedMode::Independent => {
                 if a_n > state.kappa_n {
                     state.kappa_n = a_n;
-                    state.damage_n = Self::mode_damage(a_n, self.ratio_cn).max(old_n);
+                    state.damage_n = self.mode_damage(a_n, self.ratio_cn, self.drop_n).max(old_n);
                 }
                 if a_s > state.kappa_s {
                     state.kappa_s = a_s;
-                    state.damage_s = Self::mode_damage(a_s, self.ratio_cs).max(old_s);
+                    state.damage_s = self.mode_damage(a_s, self.ratio_cs, self.drop_s).max(old_s);
                 }
                 if state.damage_n >= 1.0 || state.damage_s >= 1.0 {
                     state.damage_n = 1.0;
@@ -253,7 +301,60 @@ mod tests {
             (440.0 * area, 220.0 * area),
             mixed_mode,
             BondCompression::Full,
+            Softening::Linear,
         )
+    }
+
+    /// A bond as the modulus reading makes it (onset at 8 µm, final 0.55 mm for the linear
+    /// law) with two-branch softening: to 30 % of the strength within 16 µm, then a tail.
+    fn two_branch(mixed_mode: MixedMode) -> CohesiveLaw {
+        let area = 1.5e-6;
+        let k_n = 1.6e6 * area / 8e-6;
+        CohesiveLaw::new(
+            (k_n, 0.5 * k_n),
+            (1.6e6 * area, 0.8e6 * area),
+            (440.0 * area, 220.0 * area),
+            mixed_mode,
+            BondCompression::Full,
+            Softening::TwoBranch {
+                drop_opening_m: 16e-6,
+                residual: 0.3,
+            },
+        )
+    }
+
+    /// Pulls one mode monotonically to beyond its final opening; returns (work, dissipated)
+    /// and checks every force against `envelope`.
+    fn pull(
+        law: &CohesiveLaw,
+        shear: bool,
+        end: f64,
+        envelope: impl Fn(f64) -> f64,
+        strength: f64,
+    ) -> (f64, f64) {
+        let mut state = BondDamage::default();
+        let steps = 40_000;
+        let (mut work, mut dissipated, mut prev_f, mut prev_u) = (0.0, 0.0, 0.0, 0.0);
+        for k in 1..=steps {
+            let u = end * k as f64 / steps as f64;
+            let f = if shear {
+                law.evaluate(&mut state, 0.0, u)
+            } else {
+                law.evaluate(&mut state, u, 0.0)
+            };
+            let force = if shear { f.shear } else { f.normal };
+            assert!(
+                (force - envelope(u)).abs() <= 1e-9 * strength,
+                "at {u}: {force} against {}",
+                envelope(u)
+            );
+            dissipated += f.dissipated;
+            work += 0.5 * (force + prev_f) * (u - prev_u);
+            prev_f = force;
+            prev_u = u;
+        }
+        assert!(state.is_broken());
+        (work, dissipated)
     }
 
     #[test]
@@ -283,6 +384,81 @@ mod tests {
             assert!(((work - g_area) / g_area).abs() < 0.01, "work {work}");
             assert!(((dissipated - g_area) / g_area).abs() < 0.01);
         }
+    }
+
+    #[test]
+    fn two_branch_pull_follows_the_drop_and_the_tail_and_still_dissipates_g_times_area() {
+        for mode in [MixedMode::Coupled, MixedMode::Independent] {
+            let law = two_branch(mode);
+            for (shear, onset, stiffness, g_area) in [
+                (false, law.dn0, law.k_n, 440.0 * 1.5e-6),
+                (true, law.ds0, law.k_s, 220.0 * 1.5e-6),
+            ] {
+                let strength = stiffness * onset;
+                // The two lines written out in metres, independently of the law's ratios.
+                let (drop, residual) = (16e-6, 0.3);
+                let linear_end = 2.0 * g_area / strength;
+                let end = onset + drop + (linear_end - onset - (1.0 + residual) * drop) / residual;
+                let envelope = |u: f64| {
+                    if u <= onset {
+                        stiffness * u
+                    } else if u <= onset + drop {
+                        strength * (1.0 - (1.0 - residual) * (u - onset) / drop)
+                    } else {
+                        (residual * strength * (end - u) / (end - onset - drop)).max(0.0)
+                    }
+                };
+                let (work, dissipated) = pull(&law, shear, 1.05 * end, envelope, strength);
+                assert!(((work - g_area) / g_area).abs() < 0.01, "work {work}");
+                assert!(((dissipated - g_area) / g_area).abs() < 0.01);
+                // The drop is steep: a fifth of the way into the shape the linear law still
+                // holds nearly all its strength, the two-branch law less than a third of it.
+                let mut state = BondDamage::default();
+                let u = onset + 1.2 * drop;
+                let f = if shear {
+                    law.evaluate(&mut state, 0.0, u).shear
+                } else {
+                    law.evaluate(&mut state, u, 0.0).normal
+                };
+                assert!(f < residual * strength && f > 0.25 * strength, "{f}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_drop_wider_than_the_energy_allows_is_narrowed_to_a_single_line() {
+        let area = 1.5e-6;
+        let k_n = 1.6e6 * area / 8e-6;
+        let wide = CohesiveLaw::new(
+            (k_n, 0.5 * k_n),
+            (1.6e6 * area, 0.8e6 * area),
+            (440.0 * area, 220.0 * area),
+            MixedMode::Coupled,
+            BondCompression::Full,
+            Softening::TwoBranch {
+                drop_opening_m: 1e-3,
+                residual: 0.3,
+            },
+        );
+        // The drop takes the whole energy: it ends at the final opening, at (1 + ρ)/2 of the
+        // strength's energy, so the area is still G A.
+        let strength = wide.k_n * wide.dn0;
+        let drop = (0.55e-3 - wide.dn0) / 1.3;
+        assert!((wide.dnc - (wide.dn0 + drop)).abs() < 1e-15);
+        let envelope = |u: f64| {
+            if u <= wide.dn0 {
+                wide.k_n * u
+            } else if u < wide.dnc {
+                strength * (1.0 - 0.7 * (u - wide.dn0) / drop)
+            } else {
+                0.0
+            }
+        };
+        let (work, _) = pull(&wide, false, 1.05 * wide.dnc, envelope, strength);
+        assert!(
+            ((work - 440.0 * area) / (440.0 * area)).abs() < 0.01,
+            "{work}"
+        );
     }
 
     #[test]

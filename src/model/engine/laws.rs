@@ -83,6 +83,7 @@ pub(super) fn build_laws(
             (f.gn_j_per_m2 * area, f.gs_j_per_m2 * area),
             num.mixed_mode,
             num.bond_compression,
+            num.softening,
         );
         let bond = match num.shear_strength {
             ShearStrength::MohrCoulomb => bond.with_compression_friction(num.friction),
