@@ -868,8 +868,7 @@ impl Config {
                 if given {
                     return Err(invalid(
                         field,
-                        "applies only with softening = \"two_branch\"; remove it or set that"
-                            .to_string(),
+                        "applies only with model.softening = \"two_branch\"".to_string(),
                     ));
                 }
             }

@@ -329,10 +329,10 @@ fn two_branch_softening_is_checked_and_stays_out_of_old_configs() {
     .unwrap();
     assert_ne!(hashed.hash(), config.hash());
     for (lines, wanted) in [
-        ("softening_drop_um = 8", "applies only with softening"),
+        ("softening_drop_um = 8", "applies only with model.softening"),
         (
             "softening_residual_fraction = 0.3",
-            "applies only with softening",
+            "applies only with model.softening",
         ),
         (
             "softening = \"two_branch\"\nsoftening_residual_fraction = 1",

@@ -805,4 +805,34 @@ fn an_optional_field_the_config_leaves_out_can_be_varied() {
         &format!("{head}{}", vary("specimen.lattice_tilt_deg", 10.0, 20.0)),
     );
     assert!(e.contains("no such config field"), "{e}");
+    // A field the config knows but refuses without another setting says so: the softening's
+    // drop is varied only with two-branch softening.
+    let e = load_error(
+        &dir,
+        "drop_without_two_branch.toml",
+        &format!("{head}{}", vary("model.softening_drop_um", 8.0, 32.0)),
+    );
+    assert!(
+        e.contains("refuses") && e.contains("softening = \"two_branch\""),
+        "{e}"
+    );
+    let smoke_text = std::fs::read_to_string(common::repo_path(SMOKE)).unwrap();
+    let two_branch = dir.join("two_branch.toml");
+    std::fs::write(
+        &two_branch,
+        smoke_text.replace("[model]", "[model]\nsoftening = \"two_branch\""),
+    )
+    .unwrap();
+    let path = dir.join("drop.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "config = {:?}\n{head}{}",
+            two_branch.display(),
+            vary("model.softening_drop_um", 8.0, 32.0)
+        ),
+    )
+    .unwrap();
+    let config = Study::load(&path).unwrap().config_at(&[0.5]).unwrap();
+    assert_eq!(config.model.softening_drop_um, Some(20.0));
 }

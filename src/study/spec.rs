@@ -15,7 +15,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use toml::Value;
 
-use crate::config::Config;
+use crate::config::{Config, ConfigError};
 
 /// The sampling method of a study.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -220,7 +220,7 @@ impl Study {
         let current = match lookup(&self.base, &entry.field) {
             Ok(value) => value.clone(),
             Err(missing) => self
-                .optional_number(&entry.field, &entry.low)
+                .optional_number(&entry.field, &entry.low)?
                 .ok_or(missing)?,
         };
         let number = |v: &Value, end: &str| match v {
@@ -294,12 +294,31 @@ impl Study {
 
     /// A number for an optional field that the config leaves out (its canonical text has no
     /// line for it, e.g. `specimen.lattice_angle_deg`): `Some` when the config accepts the
-    /// field set to 0 or to the entry's `low`, `None` when it knows no such numeric field.
-    fn optional_number(&self, path: &str, low: &Value) -> Option<Value> {
-        [Value::Float(0.0), low.clone()].into_iter().find(|probe| {
+    /// field set to 0 or to the entry's `low`, `None` when it knows no such numeric field, and
+    /// the config's own refusal when it knows the field but not in this config (e.g.
+    /// `model.softening_drop_um` without two-branch softening).
+    fn optional_number(&self, path: &str, low: &Value) -> Result<Option<Value>, String> {
+        let mut refusal = None;
+        for probe in [Value::Float(0.0), low.clone()] {
             let mut table = self.base.clone();
-            set(&mut table, path, probe.clone()).is_ok() && self.read(&table).is_ok()
-        })
+            if set(&mut table, path, probe.clone()).is_err() {
+                continue;
+            }
+            let Ok(text) = toml::to_string(&table) else {
+                continue;
+            };
+            match Config::from_toml(&text, &self.config_path) {
+                Ok(_) => return Ok(Some(probe)),
+                Err(ConfigError::Invalid { field, problem, .. }) if field == path => {
+                    refusal = Some(problem);
+                }
+                Err(_) => {}
+            }
+        }
+        match refusal {
+            Some(problem) => Err(format!("the config refuses it: {problem}")),
+            None => Ok(None),
+        }
     }
 
     /// The config of `table`, read and validated as `itsdem simulate` reads a file.
