@@ -57,7 +57,7 @@ pub struct Client {
 }
 
 impl Client {
-    /// Connects to the daemon of a run folder, giving up after [`HELLO_TIMEOUT`] with a
+    /// Connects to the daemon of a run folder, giving up after ten seconds with a
     /// clear error when it does not answer.
     pub async fn connect(folder: &RunFolder) -> Result<Self> {
         match tokio::time::timeout(HELLO_TIMEOUT, Self::connect_now(folder)).await {

@@ -140,7 +140,7 @@ pub struct Study {
 }
 
 impl Study {
-    /// Reads and checks a study file: the config it names loads, and every [[vary]] entry is a
+    /// Reads and checks a study file: the config it names loads, and every `[[vary]]` entry is a
     /// numeric field with a range whose ends pass the config's validation.
     pub fn load(path: &Path) -> Result<Study> {
         let text = std::fs::read_to_string(path)

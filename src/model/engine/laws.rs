@@ -31,7 +31,7 @@ pub(super) fn contact_law_index(a: Material, b: Material) -> u8 {
 }
 
 /// The bond law of each link kind ([`LinkKind`] order) and the contact law of each pair of
-/// materials ([`contact_law_index`] order), derived once from the parameters.
+/// materials (in the order of `contact_law_index`), derived once from the parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Laws {
     pub link: [LinkLaw; 2],

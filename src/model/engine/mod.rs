@@ -361,7 +361,7 @@ impl Engine {
         self.stored_energy(&Team::solo())
     }
 
-    /// [`Self::strain_energy`], summed over chunks of [`CHUNK`] pairs in chunk order.
+    /// [`Self::strain_energy`], summed over chunks of a fixed number of pairs in chunk order.
     pub fn stored_energy(&self, team: &Team) -> f64 {
         let laws = &self.laws;
         let links = team.map(
