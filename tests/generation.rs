@@ -202,3 +202,42 @@ fn air_voids_are_pores_of_their_own_size_at_any_disc_size() {
     let fine = mean_void_cluster(&config);
     assert!((6.0..12.0).contains(&fine), "{fine}");
 }
+
+#[test]
+fn every_gauge_disc_is_held_in_the_lattice() {
+    // MAM-25 seed 1 at 0.75 mm put a mastic disc with a single link among its left gauge's
+    // discs: it rolled round its neighbour and the resilient modulus read its drift. A disc is
+    // held when its links in the assembled engine point along at least two directions (or it
+    // is part of an aggregate particle).
+    let cases = [
+        ("configs/mam25.toml", 0.75, 1),
+        ("configs/mdc19.toml", 0.75, 2),
+        ("configs/msc19.toml", 1.5, 3),
+        ("configs/mdc19-scb.toml", 1.5, 2),
+    ];
+    for (path, disc_mm, seed) in cases {
+        let mut config = itsdem::config::Config::load(&common::repo_path(path)).unwrap();
+        config.specimen.disc_diameter_mm = disc_mm;
+        let sim = itsdem::model::Simulation::new(&config.to_params(), seed).unwrap();
+        let mut directions = vec![Vec::new(); sim.disc_count()];
+        for link in sim.links() {
+            let along =
+                (sim.positions()[link.j as usize] - sim.positions()[link.i as usize]).normalize();
+            directions[link.i as usize].push(along);
+            directions[link.j as usize].push(along);
+        }
+        let (left, right) = sim.test().rig().gauges();
+        assert!(!left.is_empty() && !right.is_empty(), "{path}");
+        for &g in left.iter().chain(right) {
+            let links = &directions[g as usize];
+            let two_ways = links
+                .iter()
+                .any(|a| links.iter().any(|b| a.perp_dot(*b).abs() > 0.5));
+            let held = sim.materials()[g as usize] == Material::Aggregate || two_ways;
+            assert!(
+                held,
+                "{path} seed {seed}: gauge disc {g}, links along {links:?}"
+            );
+        }
+    }
+}

@@ -18,6 +18,10 @@ use serde::{Deserialize, Serialize};
 use crate::model::contact::burgers::{BurgersElement, BurgersState};
 use crate::model::contact::cohesive::{BondDamage, CohesiveLaw, FailureMode};
 use crate::model::measure::StepDissipation;
+
+/// Two discs are lattice neighbours, and a link if one of them is mastic, when their centres
+/// lie within this many disc diameters (a little over one, for rounding).
+pub const LINK_REACH: f64 = 1.01;
 use crate::model::params::{BondCompression, BurgersDamage};
 use crate::model::team::prefetch;
 

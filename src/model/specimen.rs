@@ -12,7 +12,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::model::fixtures::{self, Facing};
+use crate::model::links::LINK_REACH;
 use crate::model::material::{passing_at, volumetrics, Material};
+use crate::model::neighbours::pairs_within;
 use crate::model::params::{ModelParams, ScbParams, ScbSupports, SpecimenParams, TestParams};
 
 /// A fixture of the test: its steel discs (indices into the specimen's `positions`, its last
@@ -572,21 +574,46 @@ fn assemble(
             .total_cmp(&positions[*b as usize].x)
             .then(site(*a).cmp(&site(*b)))
     };
+    // A gauge must move with the specimen: an aggregate disc moves with its particle, a mastic
+    // disc only if its links pull it along two directions. The circle's edge cuts the lattice
+    // so that a few mastic discs on the rim keep a single link (or two in line), and such a
+    // disc can roll round its neighbour with no force at all: as a gauge it reads its drift.
+    let held_by_links = {
+        let mut first_link: Vec<Option<DVec2>> = vec![None; specimen_discs];
+        let mut held = vec![false; specimen_discs];
+        let is_mastic = |i: u32| materials[i as usize] == Material::Mastic;
+        for (i, j) in pairs_within(&positions[..specimen_discs], LINK_REACH * d, |i, j| {
+            is_mastic(i) || is_mastic(j)
+        }) {
+            let along = positions[j as usize] - positions[i as usize];
+            for k in [i as usize, j as usize] {
+                match first_link[k] {
+                    None => first_link[k] = Some(along),
+                    Some(first) => held[k] |= first.perp_dot(along).abs() > 0.5 * d * d,
+                }
+            }
+        }
+        held
+    };
+    let held =
+        |i: &u32| materials[*i as usize] == Material::Aggregate || held_by_links[*i as usize];
     let (left_gauge, right_gauge) = match shape {
-        // The outermost discs within one disc diameter of the horizontal diameter.
+        // The outermost held discs within one disc diameter of the horizontal diameter.
         Shape::Disc => {
             let mut band: Vec<u32> = (0..specimen_discs as u32)
                 .filter(|&i| positions[i as usize].y.abs() <= d)
+                .filter(held)
                 .collect();
             band.sort_by(by_x);
             let gauge = band.len().min(3);
             (band[..gauge].to_vec(), band[band.len() - gauge..].to_vec())
         }
-        // The discs of the flat face's row nearest the notch on either side: the crack
+        // The held discs of the flat face's row nearest the notch on either side: the crack
         // mouth's opening.
         Shape::NotchedHalfDisc { .. } => {
             let mut face: Vec<u32> = (0..specimen_discs as u32)
                 .filter(|&i| positions[i as usize].y < r)
+                .filter(held)
                 .collect();
             face.sort_by(by_x);
             let split = face.partition_point(|&i| positions[i as usize].x < 0.0);

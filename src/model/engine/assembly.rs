@@ -9,7 +9,7 @@ use super::laws::{build_laws, stable_time_step};
 use super::pass::{body_chunks, DiscKinematics, PassLayout, PassScratch};
 use super::Engine;
 use crate::model::bodies::{BodyProperties, BodyState};
-use crate::model::links::{Link, LinkKind};
+use crate::model::links::{Link, LinkKind, LINK_REACH};
 use crate::model::material::{volumetrics, Material};
 use crate::model::measure::{BrokenCounts, EnergyLedger};
 use crate::model::neighbours::{pairs_within, Adjacency};
@@ -131,7 +131,7 @@ impl Engine {
 
         // Links: lattice neighbours of which at least one is mastic, among the specimen's
         // discs (the fixtures' discs come last).
-        let lattice_reach = 1.01 * d;
+        let lattice_reach = LINK_REACH * d;
         let specimen_discs = n - fixtures.iter().map(|f| f.discs.len()).sum::<usize>();
         let pairs = pairs_within(
             &specimen.positions[..specimen_discs],
