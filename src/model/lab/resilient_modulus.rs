@@ -258,13 +258,7 @@ impl ResilientModulusTest {
 
     /// The mean modulus of the measured pulses that have ended (MPa).
     pub fn mean_modulus_mpa(&self) -> Option<f64> {
-        let measured: Vec<f64> = self
-            .pulses
-            .iter()
-            .filter(|p| !p.conditioning)
-            .map(|p| p.modulus_mpa)
-            .collect();
-        (!measured.is_empty()).then(|| measured.iter().sum::<f64>() / measured.len() as f64)
+        mean_measured_modulus(&self.pulses)
     }
 
     /// The pulses so far, for the telemetry.
@@ -294,5 +288,52 @@ impl ResilientModulusTest {
             pulses: self.pulses.clone(),
         });
         summary
+    }
+}
+
+/// The mean modulus (MPa) of the measured pulses among `pulses`; none before the first one has
+/// ended, or if one of them has no modulus: a pulse whose horizontal deformation did not
+/// recover (ΔH ≤ 0) gives an infinite or negative `P (ν + 0.27) / (t ΔH)`, which no average
+/// should hide.
+fn mean_measured_modulus(pulses: &[PulseFigures]) -> Option<f64> {
+    let measured: Option<Vec<f64>> = pulses
+        .iter()
+        .filter(|p| !p.conditioning)
+        .map(|p| (p.modulus_mpa.is_finite() && p.modulus_mpa > 0.0).then_some(p.modulus_mpa))
+        .collect();
+    let measured = measured?;
+    (!measured.is_empty()).then(|| measured.iter().sum::<f64>() / measured.len() as f64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pulse(pulse: u32, conditioning: bool, recoverable_mm: f64) -> PulseFigures {
+        let cyclic_load_n = 40.0;
+        PulseFigures {
+            pulse,
+            conditioning,
+            cyclic_load_n,
+            recoverable_deformation_mm: recoverable_mm,
+            // 1 mm slice: P (ν + 0.27) / (t ΔH) with ν = 0.35, in MPa.
+            modulus_mpa: cyclic_load_n * 0.62 / (1e-3 * recoverable_mm * 1e-3) / 1e6,
+        }
+    }
+
+    #[test]
+    fn the_mean_skips_conditioning_and_refuses_a_pulse_that_did_not_recover() {
+        assert_eq!(mean_measured_modulus(&[pulse(1, true, 0.02)]), None);
+        let good = [
+            pulse(1, true, 0.01),
+            pulse(2, false, 0.02),
+            pulse(3, false, 0.04),
+        ];
+        let mean = mean_measured_modulus(&good).unwrap();
+        assert!((mean - 0.5 * (1240.0 + 620.0)).abs() < 1e-9, "{mean}");
+        for bad in [0.0, -0.01] {
+            let pulses = [pulse(2, false, 0.02), pulse(3, false, bad)];
+            assert_eq!(mean_measured_modulus(&pulses), None, "ΔH = {bad} mm");
+        }
     }
 }
