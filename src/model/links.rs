@@ -17,13 +17,28 @@ use serde::{Deserialize, Serialize};
 
 use crate::model::contact::burgers::{BurgersElement, BurgersState};
 use crate::model::contact::cohesive::{BondDamage, CohesiveLaw, FailureMode};
+use crate::model::material::Material;
 use crate::model::measure::StepDissipation;
-
-/// Two discs are lattice neighbours, and a link if one of them is mastic, when their centres
-/// lie within this many disc diameters (a little over one, for rounding).
-pub const LINK_REACH: f64 = 1.01;
+use crate::model::neighbours::pairs_within;
 use crate::model::params::{BondCompression, BurgersDamage};
 use crate::model::team::prefetch;
+
+/// Two discs are lattice neighbours when their centres lie within this many disc diameters (a
+/// little over one, for rounding).
+const LINK_REACH: f64 = 1.01;
+
+/// The pairs `(i, j)`, `i < j`, sorted, that are linked at the start: lattice neighbours among
+/// `positions` (discs of diameter `disc_diameter`, m) of which at least one is mastic.
+pub fn link_pairs(
+    positions: &[DVec2],
+    materials: &[Material],
+    disc_diameter: f64,
+) -> Vec<(u32, u32)> {
+    let is_mastic = |i: u32| materials[i as usize] == Material::Mastic;
+    pairs_within(positions, LINK_REACH * disc_diameter, |i, j| {
+        is_mastic(i) || is_mastic(j)
+    })
+}
 
 /// Bonded pair kinds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -12,9 +12,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::model::fixtures::{self, Facing};
-use crate::model::links::LINK_REACH;
+use crate::model::links::link_pairs;
 use crate::model::material::{passing_at, volumetrics, Material};
-use crate::model::neighbours::pairs_within;
 use crate::model::params::{ModelParams, ScbParams, ScbSupports, SpecimenParams, TestParams};
 
 /// A fixture of the test: its steel discs (indices into the specimen's `positions`, its last
@@ -581,10 +580,7 @@ fn assemble(
     let held_by_links = {
         let mut first_link: Vec<Option<DVec2>> = vec![None; specimen_discs];
         let mut held = vec![false; specimen_discs];
-        let is_mastic = |i: u32| materials[i as usize] == Material::Mastic;
-        for (i, j) in pairs_within(&positions[..specimen_discs], LINK_REACH * d, |i, j| {
-            is_mastic(i) || is_mastic(j)
-        }) {
+        for (i, j) in link_pairs(&positions[..specimen_discs], &materials, d) {
             let along = positions[j as usize] - positions[i as usize];
             for k in [i as usize, j as usize] {
                 match first_link[k] {

@@ -304,15 +304,15 @@ impl Study {
             if set(&mut table, path, probe.clone()).is_err() {
                 continue;
             }
-            let Ok(text) = toml::to_string(&table) else {
-                continue;
-            };
-            match Config::from_toml(&text, &self.config_path) {
+            match self.read(&table) {
                 Ok(_) => return Ok(Some(probe)),
-                Err(ConfigError::Invalid { field, problem, .. }) if field == path => {
-                    refusal = Some(problem);
+                Err(e) => {
+                    if let Some(ConfigError::Invalid { field, problem, .. }) = e.downcast_ref() {
+                        if field == path {
+                            refusal = Some(problem.clone());
+                        }
+                    }
                 }
-                Err(_) => {}
             }
         }
         match refusal {

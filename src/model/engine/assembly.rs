@@ -9,10 +9,10 @@ use super::laws::{build_laws, stable_time_step};
 use super::pass::{body_chunks, DiscKinematics, PassLayout, PassScratch};
 use super::Engine;
 use crate::model::bodies::{BodyProperties, BodyState};
-use crate::model::links::{Link, LinkKind, LINK_REACH};
+use crate::model::links::{link_pairs, Link, LinkKind};
 use crate::model::material::{volumetrics, Material};
 use crate::model::measure::{BrokenCounts, EnergyLedger};
-use crate::model::neighbours::{pairs_within, Adjacency};
+use crate::model::neighbours::Adjacency;
 use crate::model::params::ModelParams;
 use crate::model::specimen::Specimen;
 
@@ -131,18 +131,11 @@ impl Engine {
 
         // Links: lattice neighbours of which at least one is mastic, among the specimen's
         // discs (the fixtures' discs come last).
-        let lattice_reach = LINK_REACH * d;
         let specimen_discs = n - fixtures.iter().map(|f| f.discs.len()).sum::<usize>();
-        let pairs = pairs_within(
+        let pairs = link_pairs(
             &specimen.positions[..specimen_discs],
-            lattice_reach,
-            |i, j| {
-                let (a, b) = (
-                    specimen.materials[i as usize],
-                    specimen.materials[j as usize],
-                );
-                a == Material::Mastic || b == Material::Mastic
-            },
+            &specimen.materials,
+            d,
         );
         let links: Vec<Link> = pairs
             .iter()
