@@ -6,7 +6,9 @@
 //!
 //! Each line: travel (mm), the history's averaged load (N), broken links, the horizontal
 //! tension and compression (N) across x = 0, and the net vertical force (N, negative in
-//! compression) across y = 0 in eight bands of x, each D/8 wide, from left to right. A pair
+//! compression) across y = 0 in eight bands of x, each D/8 wide, from left to right, then the
+//! part of that vertical force carried by unbonded (Hertz) contacts and the specimen's width
+//! (mm) at mid-height, from its leftmost to its rightmost disc centre within 3 mm of y = 0. A pair
 //! crosses a cut when its two bodies lie on either side of it (an aggregate particle by its
 //! centroid: a rigid particle carries its share of the cut inside itself), so the bands add up
 //! to the load. With DUMP_DIR, every line also writes DUMP_DIR/state-TRAVEL.csv: each link's
@@ -18,6 +20,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use glam::DVec2;
 use itsdem::config::Config;
+use itsdem::model::material::Material;
 use itsdem::model::Simulation;
 
 const BANDS: usize = 8;
@@ -41,7 +44,9 @@ fn main() -> Result<()> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     let mut sim = Simulation::new(&config.to_params(), config.seed)?;
     let mut next_mm = step_mm;
-    println!("travel_mm load_n broken tension_x_n compression_x_n vertical_bands_n");
+    println!(
+        "travel_mm load_n broken tension_x_n compression_x_n vertical_bands_n contacts_y_n width_mm"
+    );
     pool.install(|| -> Result<()> {
         while !sim.is_finished() {
             sim.advance(1);
@@ -52,10 +57,12 @@ fn main() -> Result<()> {
             next_mm += step_mm;
             let (mut tension, mut compression) = (0.0, 0.0);
             let mut bands = [0.0; BANDS];
+            let mut by_contacts = 0.0;
+            let link_count = sim.links().len();
             let sides = body_sides(&sim);
             let pairs = sim.links().iter().map(|l| (l.i, l.j));
             let pairs = pairs.chain(sim.contacts().iter().map(|c| (c.i, c.j)));
-            for ((i, j), (pi, pj, on_j)) in pairs.zip(sim.pair_forces()) {
+            for (n, ((i, j), (pi, pj, on_j))) in pairs.zip(sim.pair_forces()).enumerate() {
                 let (xi, xj) = (sides[i as usize], sides[j as usize]);
                 if xi.x.signum() != xj.x.signum() {
                     let across = -(xj.x - xi.x).signum() * on_j.x;
@@ -69,7 +76,11 @@ fn main() -> Result<()> {
                     let x = 0.5 * (pi.x + pj.x);
                     let band = (((x + radius) / (2.0 * radius)) * BANDS as f64).floor();
                     let band = band.clamp(0.0, (BANDS - 1) as f64) as usize;
-                    bands[band] -= (xj.y - xi.y).signum() * on_j.y;
+                    let vertical = -(xj.y - xi.y).signum() * on_j.y;
+                    bands[band] += vertical;
+                    if n >= link_count {
+                        by_contacts += vertical;
+                    }
                 }
             }
             if let Some(dir) = &dump {
@@ -78,9 +89,10 @@ fn main() -> Result<()> {
             let load = sim.history().last().map_or(0.0, |r| r.load_top_n);
             let bands: Vec<String> = bands.iter().map(|f| format!("{f:.1}")).collect();
             println!(
-                "{travel:.3} {load:.2} {} {tension:.1} {compression:.1} {}",
+                "{travel:.3} {load:.2} {} {tension:.1} {compression:.1} {} {by_contacts:.1} {:.3}",
                 sim.broken().total(),
-                bands.join(" ")
+                bands.join(" "),
+                mid_height_width(&sim) * 1e3
             );
         }
         Ok(())
@@ -108,6 +120,17 @@ fn body_sides(sim: &Simulation) -> Vec<DVec2> {
             None => *x,
         })
         .collect()
+}
+
+/// The specimen's width at mid-height (m): from its leftmost to its rightmost disc centre
+/// within 3 mm of y = 0.
+fn mid_height_width(sim: &Simulation) -> f64 {
+    let specimen = sim.positions().iter().zip(sim.materials());
+    let mid = specimen.filter(|(x, m)| **m != Material::Steel && x.y.abs() < 3e-3);
+    let (left, right) = mid.fold((f64::MAX, f64::MIN), |(l, r), (x, _)| {
+        (l.min(x.x), r.max(x.x))
+    });
+    right - left
 }
 
 /// Every link's two disc centres (mm), damage and normal force (N, tension positive).
