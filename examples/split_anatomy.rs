@@ -58,11 +58,11 @@ fn main() -> Result<()> {
             let (mut tension, mut compression) = (0.0, 0.0);
             let mut bands = [0.0; BANDS];
             let mut by_contacts = 0.0;
-            let link_count = sim.links().len();
             let sides = body_sides(&sim);
-            let pairs = sim.links().iter().map(|l| (l.i, l.j));
-            let pairs = pairs.chain(sim.contacts().iter().map(|c| (c.i, c.j)));
-            for (n, ((i, j), (pi, pj, on_j))) in pairs.zip(sim.pair_forces()).enumerate() {
+            // (first disc, second disc, is an unbonded contact), in pair_forces' order.
+            let pairs = sim.links().iter().map(|l| (l.i, l.j, false));
+            let pairs = pairs.chain(sim.contacts().iter().map(|c| (c.i, c.j, true)));
+            for ((i, j, is_contact), (pi, pj, on_j)) in pairs.zip(sim.pair_forces()) {
                 let (xi, xj) = (sides[i as usize], sides[j as usize]);
                 if xi.x.signum() != xj.x.signum() {
                     let across = -(xj.x - xi.x).signum() * on_j.x;
@@ -78,7 +78,7 @@ fn main() -> Result<()> {
                     let band = band.clamp(0.0, (BANDS - 1) as f64) as usize;
                     let vertical = -(xj.y - xi.y).signum() * on_j.y;
                     bands[band] += vertical;
-                    if n >= link_count {
+                    if is_contact {
                         by_contacts += vertical;
                     }
                 }
