@@ -100,6 +100,10 @@ pub struct SpecimenConfig {
     /// Angle (degrees, counterclockwise, in [0, 60)) by which the disc lattice is turned from
     /// horizontal rows; `None` is 0 and stays out of the canonical text.
     pub lattice_angle_deg: Option<f64>,
+    /// Radius (a fraction of the disc diameter, in [0, 0.35]) of the disc within which each
+    /// mastic disc away from the fixtures and gauges starts off its site; `None` is 0, the
+    /// regular lattice, and stays out of the canonical text.
+    pub lattice_disorder: Option<f64>,
     /// The face image, if any: the specimen's layout comes from it instead of the gradation.
     pub image: Option<ImageConfig>,
 }
@@ -139,6 +143,8 @@ struct SpecimenToml {
     aggregate_min_size_mm: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     lattice_angle_deg: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    lattice_disorder: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     image: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -185,6 +191,7 @@ impl TryFrom<SpecimenToml> for SpecimenConfig {
                 void_diameter_mm: t.void_diameter_mm.unwrap_or_else(default_void_diameter),
                 aggregate_min_size_mm: t.aggregate_min_size_mm,
                 lattice_angle_deg: t.lattice_angle_deg,
+                lattice_disorder: t.lattice_disorder,
                 image: None,
             });
         };
@@ -214,6 +221,7 @@ impl TryFrom<SpecimenToml> for SpecimenConfig {
             void_diameter_mm: default_void_diameter(),
             aggregate_min_size_mm: t.aggregate_min_size_mm,
             lattice_angle_deg: t.lattice_angle_deg,
+            lattice_disorder: t.lattice_disorder,
             image: Some(ImageConfig {
                 path,
                 blake3: t.image_blake3,
@@ -238,6 +246,7 @@ impl From<SpecimenConfig> for SpecimenToml {
             void_diameter_mm: (!from_image).then_some(s.void_diameter_mm),
             aggregate_min_size_mm: s.aggregate_min_size_mm,
             lattice_angle_deg: s.lattice_angle_deg,
+            lattice_disorder: s.lattice_disorder,
             image: image.map(|i| i.path.clone()),
             image_blake3: image.and_then(|i| i.blake3.clone()),
             image_mm_per_px: image.and_then(|i| i.mm_per_px),
@@ -556,6 +565,11 @@ fn resolve_image(image: &mut ImageConfig, config_path: &Path) -> Result<(), Conf
     Ok(())
 }
 
+/// The largest `specimen.lattice_disorder`: two discs that are not lattice neighbours are at
+/// least `√3 d` apart on their sites, and each moves by at most `j d`, so below
+/// `(√3 − 1)/2 ≈ 0.366` they never touch at the start.
+pub const MAX_LATTICE_DISORDER: f64 = 0.35;
+
 const MM: f64 = 1e-3;
 const KPA: f64 = 1e3;
 const UM: f64 = 1e-6;
@@ -680,6 +694,18 @@ impl Config {
                 return Err(invalid(
                     "specimen.lattice_angle_deg",
                     format!("cannot turn the lattice of {what}; remove it or set 0"),
+                ));
+            }
+        }
+        if let Some(disorder) = s.lattice_disorder {
+            if !(0.0..=MAX_LATTICE_DISORDER).contains(&disorder) {
+                return Err(invalid(
+                    "specimen.lattice_disorder",
+                    format!(
+                        "must be in [0, {MAX_LATTICE_DISORDER}] (a fraction of the disc \
+                         diameter; beyond it discs that are not lattice neighbours could touch \
+                         at the start), got {disorder}"
+                    ),
                 ));
             }
         }
@@ -1071,6 +1097,7 @@ impl Config {
                 void_diameter_m: s.void_diameter_mm * MM,
                 aggregate_min_size_m: s.aggregate_min_size_mm * MM,
                 lattice_angle_rad: s.lattice_angle_deg.unwrap_or(0.0).to_radians(),
+                lattice_disorder: s.lattice_disorder.unwrap_or(0.0),
                 sieves_m: self.gradation.sieves_mm.iter().map(|d| d * MM).collect(),
                 passing: self
                     .gradation

@@ -360,3 +360,27 @@ fn two_branch_softening_is_checked_and_stays_out_of_old_configs() {
         );
     }
 }
+
+#[test]
+fn the_lattice_disorder_is_checked_and_stays_out_of_old_configs() {
+    let with_disorder = |value: &str| {
+        replace_line(
+            &smoke_text(),
+            "aggregate_min_size_mm",
+            &format!("aggregate_min_size_mm = 4.75\nlattice_disorder = {value}"),
+        )
+    };
+    let plain = Config::from_toml(&smoke_text(), Path::new("smoke.toml")).unwrap();
+    assert_eq!(plain.to_params().specimen.lattice_disorder, 0.0);
+    assert!(!plain.to_toml().contains("lattice_disorder"));
+    let disordered = Config::from_toml(&with_disorder("0.3"), Path::new("d.toml")).unwrap();
+    assert_eq!(disordered.to_params().specimen.lattice_disorder, 0.3);
+    assert_ne!(disordered.hash(), plain.hash());
+    for bad in ["0.36", "-0.1", "nan"] {
+        let e = error_of(&with_disorder(bad));
+        assert!(
+            e.contains("specimen.lattice_disorder") && e.contains("[0, 0.35]"),
+            "{bad}: {e}"
+        );
+    }
+}

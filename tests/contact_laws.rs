@@ -115,7 +115,7 @@ fn rigid_motion_forces(v: DVec2, w: f64) -> f64 {
     let law = link_law();
     let mut positions = [DVec2::new(0.3e-3, -0.2e-3), DVec2::ZERO];
     positions[1] = positions[0] + DVec2::from_angle(0.7) * 2.0 * R;
-    let mut link = Link::new(0, 1, LinkKind::MasticMastic);
+    let mut link = Link::new(0, 1, LinkKind::MasticMastic, 0.0);
     let mut contact = Contact::new(0, 1, 0);
     let contact_law = hertz_contact_law(0.5);
     let mut largest: f64 = 0.0;
@@ -156,7 +156,7 @@ fn a_stretched_link_pulls_its_discs_together_with_bond_plus_burgers_force() {
     let velocities = [DVec2::ZERO; 2];
     let spins = [0.0; 2];
     let kin = two_discs(&positions, &velocities, &spins, DT);
-    let mut link = Link::new(0, 1, LinkKind::MasticMastic);
+    let mut link = Link::new(0, 1, LinkKind::MasticMastic, 0.0);
     let mut ledger = StepDissipation::default();
     let f = link.advance(&law, &kin, &mut ledger);
     // Elastic bond below onset, plus the Burgers element's response to a sudden elongation.
@@ -175,7 +175,7 @@ fn pull_then_push(
     end: f64,
 ) -> (Vec<f64>, Vec<f64>, f64, StepDissipation, f64) {
     let dt = 1e-6;
-    let mut link = Link::new(0, 1, LinkKind::MasticMastic);
+    let mut link = Link::new(0, 1, LinkKind::MasticMastic, 0.0);
     let mut ledger = StepDissipation::default();
     let (mut forces, mut openings) = (Vec::new(), Vec::new());
     let (mut work, mut last_force, mut opening) = (0.0, 0.0, 0.0);
@@ -280,7 +280,7 @@ fn with_burgers_compression_a_pressed_link_carries_the_burgers_force_and_relaxes
         full.bond.compression = BondCompression::Full;
         full
     }] {
-        let mut link = Link::new(0, 1, LinkKind::MasticMastic);
+        let mut link = Link::new(0, 1, LinkKind::MasticMastic, 0.0);
         let mut element = itsdem::model::contact::burgers::BurgersState::default();
         let mut ledger = StepDissipation::default();
         let positions = [DVec2::ZERO, DVec2::new(2.0 * R + squeeze, 0.0)];
@@ -332,7 +332,7 @@ fn with_burgers_compression_a_broken_link_pushed_back_together_pushes_with_the_b
     let speed = 0.05;
     let end = 1.2 * law.bond.dnc;
     let pull = (end / (speed * dt)).ceil() as usize;
-    let mut link = Link::new(0, 1, LinkKind::MasticMastic);
+    let mut link = Link::new(0, 1, LinkKind::MasticMastic, 0.0);
     let mut ledger = StepDissipation::default();
     // A second computation: a fresh Burgers element fed the closure increments of the steps
     // at which the broken faces touch, over the share of the section they have closed.
@@ -384,7 +384,7 @@ fn with_burgers_compression_the_shear_strength_grows_with_the_burgers_push_and_s
     law.bond = law.bond.with_compression_friction(law.friction);
     let dt = 1e-6;
     let squeeze = -2e-6;
-    let mut link = Link::new(0, 1, LinkKind::MasticMastic);
+    let mut link = Link::new(0, 1, LinkKind::MasticMastic, 0.0);
     let mut ledger = StepDissipation::default();
     let at = |slip_speed: f64| {
         (

@@ -22,7 +22,8 @@
 //! Format 2: semi-circular bending's parameters hold how its supports are mounted (0.5.0
 //! wrote format 1). Format 3: the specimen's parameters hold the lattice's angle (0.6.0 wrote
 //! format 2). Format 4: the bond laws hold the shape of their softening (0.7.0 wrote
-//! format 3).
+//! format 3). Format 5: the specimen's parameters hold the lattice's disorder and
+//! each link its rest opening (0.8.1 wrote format 4).
 
 use std::path::{Path, PathBuf};
 
@@ -30,7 +31,7 @@ use crate::model::Simulation;
 use crate::output;
 
 pub const MAGIC: [u8; 8] = *b"ITSDEMCK";
-pub const FORMAT_VERSION: u32 = 4;
+pub const FORMAT_VERSION: u32 = 5;
 /// Checkpoints kept per run.
 pub const KEEP: usize = 3;
 const PREFIX: &str = "checkpoint-";

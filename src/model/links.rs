@@ -7,7 +7,8 @@
 //! sliding up to Coulomb friction, and carries nothing in tension.
 //!
 //! Kinematics (2D, equal radii `r`): with `n` the unit vector from disc `i` to disc `j` and
-//! `t = perp(n)`, the normal opening is `δ_n = |x_j − x_i| − 2r` and the shear slip grows by
+//! `t = perp(n)`, the normal opening is `δ_n = |x_j − x_i| − 2r − g_0` (`g_0` the link's rest
+//! opening, zero on the regular lattice) and the shear slip grows by
 //! `Δδ_s = [(v_j − v_i)·t − r (ω_i + ω_j)] Δt`, so a rigid rotation makes no slip. The force on
 //! `i` is `F_n n + F_s t` (tension positive), the force on `j` its opposite, and both discs feel
 //! the torque `r F_s`.
@@ -130,7 +131,12 @@ pub struct Link {
     pub j: u32,
     pub kind: LinkKind,
     pub status: BondStatus,
-    /// Present normal opening δ_n (m).
+    /// The opening of the pair's discs at rest (m): their centres' distance less `2r` when
+    /// the link was made. Zero on the regular lattice; on a disordered one
+    /// (`specimen.lattice_disorder`) the discs sit off their sites and the link is made at
+    /// the distance they start at, so the specimen starts free of force.
+    pub rest_opening: f64,
+    /// Present normal opening δ_n (m), measured from the rest opening.
     pub opening: f64,
     /// Accumulated shear slip δ_s (m).
     pub slip: f64,
@@ -168,12 +174,15 @@ impl Kinematics<'_> {
 }
 
 impl Link {
-    pub fn new(i: u32, j: u32, kind: LinkKind) -> Self {
+    /// The intact link of discs `i` and `j`, at rest when their surfaces are `rest_opening`
+    /// apart (m).
+    pub fn new(i: u32, j: u32, kind: LinkKind, rest_opening: f64) -> Self {
         Link {
             i,
             j,
             kind,
             status: BondStatus::Intact,
+            rest_opening,
             opening: 0.0,
             slip: 0.0,
             damage: BondDamage::default(),
@@ -199,7 +208,7 @@ impl Link {
         let dv = kin.velocities[j] - kin.velocities[i];
         let vn = dv.dot(n);
         let vt = dv.dot(t) - kin.radius * (kin.spins[i] + kin.spins[j]);
-        let opening = distance - 2.0 * kin.radius;
+        let opening = distance - 2.0 * kin.radius - self.rest_opening;
         let previous_opening = self.opening;
         let d_opening = opening - previous_opening;
         self.opening = opening;

@@ -230,6 +230,10 @@ pub struct SpecimenParams {
     /// 0 puts a lattice direction across the loaded diameter, π/6 along it (docs/model.md
     /// §11.3).
     pub lattice_angle_rad: f64,
+    /// Radius, as a fraction of the disc diameter, of the disc within which each mastic disc
+    /// away from the fixtures and gauges starts off its lattice site (0: the regular lattice;
+    /// docs/model.md §3.1).
+    pub lattice_disorder: f64,
     /// Sieve openings, largest first (m).
     pub sieves_m: Vec<f64>,
     /// Fraction passing each sieve (0..1).

@@ -466,16 +466,16 @@ mod tests {
             let y = -0.049 + k as f64 * 0.002;
             positions.push(DVec2::new(-0.0007, y));
             positions.push(DVec2::new(0.0007, y));
-            let mut link = Link::new(2 * k, 2 * k + 1, LinkKind::MasticMastic);
+            let mut link = Link::new(2 * k, 2 * k + 1, LinkKind::MasticMastic, 0.0);
             link.status = BondStatus::BrokenTension;
             links.push(link);
         }
         positions.push(DVec2::new(0.04, 0.0));
         positions.push(DVec2::new(0.0414, 0.0));
-        let mut off = Link::new(100, 101, LinkKind::MasticMastic);
+        let mut off = Link::new(100, 101, LinkKind::MasticMastic, 0.0);
         off.status = BondStatus::BrokenShear;
         links.push(off);
-        links.push(Link::new(0, 2, LinkKind::MasticMastic));
+        links.push(Link::new(0, 2, LinkKind::MasticMastic, 0.0));
         let crack = CrackFigures::along(
             &links,
             &positions,

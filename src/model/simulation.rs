@@ -45,7 +45,7 @@ impl Simulation {
 
     /// Sets up the test on a given specimen (tests build special ones).
     pub fn from_specimen(params: &ModelParams, seed: u64, specimen: Specimen) -> Self {
-        let (engine, test) = LabTest::assemble(params, &specimen);
+        let (engine, test) = LabTest::assemble(params, &specimen, seed);
         Simulation {
             params: params.clone(),
             seed,

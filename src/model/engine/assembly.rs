@@ -4,6 +4,8 @@
 //! neighbours and the law tables.
 
 use glam::DVec2;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 use super::laws::{build_laws, stable_time_step};
 use super::pass::{body_chunks, DiscKinematics, PassLayout, PassScratch};
@@ -21,14 +23,17 @@ impl Engine {
     /// as a kinematic body: one without an axle moves only as its lab test prescribes; one
     /// with an axle has the axle as its reference point and turns freely about it, with the
     /// moment of inertia of its discs about the axle, while the axle stays put. Returns the
-    /// engine and the fixtures' bodies. Its first forces come from [`Engine::settle`].
-    pub fn assemble(params: &ModelParams, specimen: &Specimen) -> (Engine, Vec<u32>) {
+    /// engine and the fixtures' bodies. Its first forces come from [`Engine::settle`]. With
+    /// `specimen.lattice_disorder` the mastic discs start off their sites ([`disordered`]),
+    /// drawn from `seed`.
+    pub fn assemble(params: &ModelParams, specimen: &Specimen, seed: u64) -> (Engine, Vec<u32>) {
         let fixtures = &specimen.fixtures;
         let spec = &params.specimen;
         let d = spec.disc_diameter_m;
         let r = specimen.disc_radius;
         let t = spec.thickness_m;
         let n = specimen.positions.len();
+        let start_positions = disordered(params, specimen, seed);
         let mastic_density = volumetrics(spec, params.aggregate.density_kg_m3).mastic_density_kg_m3;
         let cell_area = d * d * 3f64.sqrt() / 2.0;
         let scale = params.numerics.mass_scale;
@@ -94,7 +99,7 @@ impl Engine {
                 DVec2::ZERO
             } else {
                 list.iter()
-                    .map(|&i| disc_mass[i as usize] * specimen.positions[i as usize])
+                    .map(|&i| disc_mass[i as usize] * start_positions[i as usize])
                     .sum::<DVec2>()
                     / mass
             };
@@ -104,7 +109,7 @@ impl Engine {
                 let offset = if list.len() == 1 && axle.is_none() {
                     DVec2::ZERO
                 } else {
-                    specimen.positions[i as usize] - centre
+                    start_positions[i as usize] - centre
                 };
                 disc_offset[i as usize] = offset;
                 disc_body[i as usize] = b as u32;
@@ -130,7 +135,7 @@ impl Engine {
         }
 
         // Links: lattice neighbours of which at least one is mastic, among the specimen's
-        // discs (the fixtures' discs come last).
+        // discs (the fixtures' discs come last), found on the lattice's sites.
         let specimen_discs = n - fixtures.iter().map(|f| f.discs.len()).sum::<usize>();
         let pairs = link_pairs(
             &specimen.positions[..specimen_discs],
@@ -147,7 +152,7 @@ impl Engine {
                 } else {
                     LinkKind::MasticAggregate
                 };
-                Link::new(i, j, kind)
+                Link::new(i, j, kind, 0.0)
             })
             .collect();
         let link_adjacency = Adjacency::build(n, links.iter().map(|l| (l.i, l.j)));
@@ -170,7 +175,7 @@ impl Engine {
             local_damping: params.numerics.local_damping,
             velocities: vec![DVec2::ZERO; n],
             spins: vec![0.0; n],
-            positions: specimen.positions.clone(),
+            positions: start_positions,
             materials: specimen.materials.clone(),
             particle_of: specimen.particle_of.clone(),
             disc_body,
@@ -199,6 +204,15 @@ impl Engine {
         };
         let mut at_rest = DiscKinematics::default();
         engine.place_discs(&mut at_rest);
+        if spec.lattice_disorder > 0.0 {
+            // Each link is at rest where its discs start, computed as the link computes its
+            // opening, so that every opening is exactly zero at the start.
+            let p = &at_rest.positions;
+            for link in &mut engine.links {
+                let distance = (p[link.j as usize] - p[link.i as usize]).length();
+                link.rest_opening = distance - 2.0 * r;
+            }
+        }
         // The force gather fills in the next places; it needs the arrays, not their values.
         engine.next = at_rest.clone();
         (engine.positions, engine.velocities, engine.spins) =
@@ -206,4 +220,53 @@ impl Engine {
         engine.rebuild_contacts();
         (engine, fixture_bodies)
     }
+}
+
+/// The stream of the seed's generator that draws the disorder, apart from the one that
+/// builds the specimen, so that the disorder leaves the stones and pores where they are.
+const DISORDER_STREAM: u64 = 1;
+
+/// A mastic disc this close to a fixture's disc (in disc diameters) keeps its site, so that the
+/// specimen meets the strips, rollers and head as on the regular lattice.
+const STILL_NEAR_FIXTURE: f64 = 2.5;
+
+/// Where the specimen's discs start: on their lattice sites, or with
+/// `specimen.lattice_disorder = j > 0` each mastic disc moved by an offset drawn uniformly from
+/// the disc of radius `j d` about its site, except the gauges' discs and the discs within
+/// [`STILL_NEAR_FIXTURE`] diameters of a fixture. Aggregate discs stay: their particle is a
+/// rigid body. The links keep the lattice's pairs and are made at the distances the discs
+/// start at, so the disorder is in the lattice's geometry (the directions and lengths of its
+/// links), not in a prestress. Every disc draws its offset in index order, whether it moves or
+/// not.
+fn disordered(params: &ModelParams, specimen: &Specimen, seed: u64) -> Vec<DVec2> {
+    let mut positions = specimen.positions.clone();
+    let j = params.specimen.lattice_disorder;
+    if j == 0.0 {
+        return positions;
+    }
+    let d = params.specimen.disc_diameter_m;
+    let steel: Vec<DVec2> = specimen
+        .fixtures
+        .iter()
+        .flat_map(|f| &f.discs)
+        .map(|&i| specimen.positions[i as usize])
+        .collect();
+    let mut still = vec![false; positions.len()];
+    for &i in specimen.left_gauge.iter().chain(&specimen.right_gauge) {
+        still[i as usize] = true;
+    }
+    let near = STILL_NEAR_FIXTURE * d;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(DISORDER_STREAM);
+    for (i, p) in positions.iter_mut().enumerate() {
+        let (u, v): (f64, f64) = (rng.random(), rng.random());
+        let moves = specimen.materials[i] == Material::Mastic
+            && !still[i]
+            && steel.iter().all(|s| s.distance_squared(*p) > near * near);
+        if moves {
+            let (sin, cos) = (std::f64::consts::TAU * v).sin_cos();
+            *p += j * d * u.sqrt() * DVec2::new(cos, sin);
+        }
+    }
+    positions
 }

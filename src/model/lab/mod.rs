@@ -35,9 +35,9 @@ pub enum LabTest {
 
 impl LabTest {
     /// The test of `params` on `specimen`, and the engine with the test's fixtures, forces
-    /// evaluated at rest.
-    pub fn assemble(params: &ModelParams, specimen: &Specimen) -> (Engine, LabTest) {
-        let (mut engine, bodies) = Engine::assemble(params, specimen);
+    /// evaluated at rest; `seed` draws the lattice's disorder, if any.
+    pub fn assemble(params: &ModelParams, specimen: &Specimen, seed: u64) -> (Engine, LabTest) {
+        let (mut engine, bodies) = Engine::assemble(params, specimen, seed);
         let test = match params.test {
             TestParams::Its => LabTest::Its(ConstantRateTest::new(params, specimen, &bodies)),
             TestParams::Scb(settings) => {

@@ -1,0 +1,213 @@
+//! The disordered lattice (`specimen.lattice_disorder`): which discs leave their sites and by
+//! how much, a specimen that starts free of force on the regular lattice's pairs, energy
+//! closure and elasticity of a disordered elastic specimen, and the same results on any thread
+//! count and across a snapshot.
+
+mod common;
+
+use glam::DVec2;
+use itsdem::config::Config;
+use itsdem::model::material::Material;
+use itsdem::model::specimen::generate;
+use itsdem::model::Simulation;
+
+const DISORDER: f64 = 0.3;
+
+/// MDC-19 at 1.5 mm discs (about 4 000 discs), with the lattice's disorder set to `disorder`.
+fn mdc19_15(disorder: Option<f64>) -> Config {
+    let mut config = Config::load(&common::repo_path("configs/mdc19.toml")).unwrap();
+    config.specimen.disc_diameter_mm = 1.5;
+    config.specimen.lattice_disorder = disorder;
+    config
+}
+
+#[test]
+fn mastic_discs_away_from_the_rig_leave_their_sites_uniformly_within_the_disorder() {
+    let params = mdc19_15(Some(DISORDER)).to_params();
+    let d = params.specimen.disc_diameter_m;
+    let seed = 2;
+    let specimen = generate(&params, seed).unwrap();
+    let sim = Simulation::new(&params, seed).unwrap();
+    let steel: Vec<DVec2> = specimen
+        .fixtures
+        .iter()
+        .flat_map(|f| &f.discs)
+        .map(|&i| specimen.positions[i as usize])
+        .collect();
+    let gauges: Vec<u32> = specimen
+        .left_gauge
+        .iter()
+        .chain(&specimen.right_gauge)
+        .copied()
+        .collect();
+    let (mut moved, mut mastic, mut sum, mut mean_offset) = (0usize, 0usize, 0.0, DVec2::ZERO);
+    for (i, (&site, &start)) in specimen.positions.iter().zip(sim.positions()).enumerate() {
+        let offset = start - site;
+        let material = specimen.materials[i];
+        let near_rig = steel.iter().any(|s| s.distance(site) <= 2.5 * d);
+        let gauge = gauges.contains(&(i as u32));
+        if material != Material::Mastic || near_rig || gauge {
+            assert!(
+                offset.length() < 1e-12 * d,
+                "disc {i} ({material:?}, near the rig {near_rig}, gauge {gauge}) moved by {offset}"
+            );
+            continue;
+        }
+        mastic += 1;
+        assert!(
+            offset.length() <= DISORDER * d * (1.0 + 1e-12),
+            "disc {i} moved by {} d",
+            offset.length() / d
+        );
+        if offset.length() > 0.0 {
+            moved += 1;
+            sum += offset.length();
+            mean_offset += offset;
+        }
+    }
+    assert!(mastic > 1500 && moved == mastic, "{moved} of {mastic}");
+    // Uniform in a disc of radius R: the mean distance is 2R/3 (standard error 0.24 R/√n,
+    // 0.5 % of it here) and the mean offset vector is zero.
+    let mean = sum / moved as f64 / (DISORDER * d);
+    assert!((mean - 2.0 / 3.0).abs() < 0.02, "mean distance {mean} R");
+    let drift = mean_offset.length() / moved as f64 / (DISORDER * d);
+    assert!(drift < 0.03, "mean offset {drift} R");
+}
+
+#[test]
+fn a_disordered_specimen_keeps_the_lattice_pairs_and_starts_free_of_force() {
+    let seed = 4;
+    let regular = Simulation::new(&mdc19_15(None).to_params(), seed).unwrap();
+    let params = mdc19_15(Some(DISORDER)).to_params();
+    let sim = Simulation::new(&params, seed).unwrap();
+    let d = params.specimen.disc_diameter_m;
+    let r = sim.radius();
+    let pairs = |s: &Simulation| s.links().iter().map(|l| (l.i, l.j)).collect::<Vec<_>>();
+    assert_eq!(pairs(&sim), pairs(&regular));
+    let mut longest = 0.0f64;
+    for link in sim.links() {
+        assert_eq!(link.opening, 0.0, "link {}-{} starts open", link.i, link.j);
+        let (pi, pj) = (
+            sim.positions()[link.i as usize],
+            sim.positions()[link.j as usize],
+        );
+        assert_eq!(link.rest_opening, (pj - pi).length() - 2.0 * r);
+        longest = longest.max(link.rest_opening.abs());
+    }
+    assert!(longest > 0.3 * d, "largest rest opening {} d", longest / d);
+    for link in regular.links() {
+        assert_eq!(link.rest_opening, 0.0);
+    }
+    // What is stored at the start is rounding (one bond holds about 1e-6 J at its onset).
+    assert!(sim.strain_energy() < 1e-20, "{} J", sim.strain_energy());
+    // Discs that are not linked never press on each other at the start (stones of two
+    // particles touch, as on the regular lattice, to rounding).
+    let positions = sim.positions();
+    let linked: std::collections::HashSet<(u32, u32)> = pairs(&sim).into_iter().collect();
+    let specimen: Vec<usize> = (0..positions.len())
+        .filter(|&i| sim.materials()[i] != Material::Steel)
+        .collect();
+    for (a, &i) in specimen.iter().enumerate() {
+        for &j in &specimen[a + 1..] {
+            let (i, j) = (i as u32, j as u32);
+            let same_stone = sim.engine().particle_of()[i as usize].is_some()
+                && sim.engine().particle_of()[i as usize] == sim.engine().particle_of()[j as usize];
+            if !linked.contains(&(i, j)) && !same_stone {
+                let gap = positions[i as usize].distance(positions[j as usize]) - 2.0 * r;
+                assert!(
+                    gap >= -1e-12 * d,
+                    "discs {i} and {j} overlap by {} d",
+                    -gap / d
+                );
+            }
+        }
+    }
+}
+
+/// An elastic, homogeneous mastic specimen of 50.8 mm with the lattice's disorder set.
+fn elastic(disorder: Option<f64>) -> Config {
+    let mut config = common::elastic_config(50.8, 6.35);
+    config.specimen.lattice_disorder = disorder;
+    config
+}
+
+#[test]
+fn an_undamped_disordered_elastic_lattice_conserves_energy() {
+    let mut config = elastic(Some(DISORDER));
+    config.specimen.diameter_mm = 30.0;
+    config.loading.strip_width_mm = 3.75;
+    config.model.contact_damping_ratio = 0.0;
+    config.model.friction_coefficient = 0.0;
+    let mut sim = Simulation::new(&config.to_params(), 1).unwrap();
+    sim.advance(40_000);
+    let e = sim.energy_report();
+    assert!(e.work_in_j > 0.0);
+    let stored = e.strain_energy_j + e.kinetic_j;
+    assert!(
+        (e.work_in_j - stored).abs() < 1e-3 * e.work_in_j,
+        "work {} vs strain + kinetic {}",
+        e.work_in_j,
+        stored
+    );
+    assert!(e.fracture_j == 0.0, "{e:?}");
+}
+
+/// The horizontal diametral deformation (mm) per newton of load once the top strip has
+/// travelled 0.25 mm.
+fn horizontal_compliance(config: &Config) -> f64 {
+    let mut config = config.clone();
+    config.model.contact_damping_ratio = 0.3;
+    let mut sim = Simulation::new(&config.to_params(), 3).unwrap();
+    while sim.telemetry().top_displacement_mm < 0.25 {
+        sim.advance(100);
+    }
+    let (top, bottom) = sim.loads();
+    sim.telemetry().horizontal_deformation_mm / (0.5 * (top + bottom))
+}
+
+#[test]
+fn disorder_leaves_an_elastic_specimen_nearly_as_stiff() {
+    // Every link keeps its kind's stiffness while the disorder turns and stretches it: the
+    // network's stiffness is the regular lattice's only on average. A disorder of 0.3 d must
+    // not change how much the specimen widens under a load by more than 10 % (docs/model.md
+    // §3.1 gives the figure).
+    let rows = horizontal_compliance(&elastic(None));
+    let disordered = horizontal_compliance(&elastic(Some(DISORDER)));
+    eprintln!("widening: disordered {disordered:.4e} mm/N, regular {rows:.4e} mm/N");
+    assert!(
+        (disordered - rows).abs() < 0.1 * rows,
+        "disordered {disordered:.4e} mm/N, regular {rows:.4e} mm/N"
+    );
+}
+
+#[test]
+fn a_disordered_run_is_the_same_on_any_thread_count_and_across_a_snapshot() {
+    let mut config = common::smoke_config();
+    config.specimen.lattice_disorder = Some(DISORDER);
+    let params = config.to_params();
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut sim = Simulation::new(&params, 7).unwrap();
+            sim.advance(30_000);
+            sim
+        })
+    };
+    let (mut one, two) = (run(1), run(2));
+    assert_eq!(one, two);
+    let encode =
+        |s: &Simulation| bincode::serde::encode_to_vec(s, bincode::config::standard()).unwrap();
+    let (mut restored, _): (Simulation, usize) =
+        bincode::serde::decode_from_slice(&encode(&one), bincode::config::standard()).unwrap();
+    // Go on past the first broken bonds, which the snapshot must not change either.
+    let mut steps = 0;
+    while one.broken().total() == 0 && steps < 400_000 {
+        steps += one.advance(20_000);
+    }
+    assert!(one.broken().total() > 0, "no bond broke in {steps} steps");
+    restored.advance(steps);
+    assert_eq!(encode(&one), encode(&restored));
+}
