@@ -104,6 +104,10 @@ pub struct SpecimenConfig {
     /// mastic disc away from the fixtures and gauges starts off its site; `None` is 0, the
     /// regular lattice, and stays out of the canonical text.
     pub lattice_disorder: Option<f64>,
+    /// Slices of independent mesostructure (1 to 64) that make up the specimen's thickness,
+    /// each `thickness_mm` thick, under the same strips; `None` is one slice and stays out of
+    /// the canonical text.
+    pub slices: Option<u32>,
     /// The face image, if any: the specimen's layout comes from it instead of the gradation.
     pub image: Option<ImageConfig>,
 }
@@ -145,6 +149,8 @@ struct SpecimenToml {
     lattice_angle_deg: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     lattice_disorder: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    slices: Option<u32>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     image: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -192,6 +198,7 @@ impl TryFrom<SpecimenToml> for SpecimenConfig {
                 aggregate_min_size_mm: t.aggregate_min_size_mm,
                 lattice_angle_deg: t.lattice_angle_deg,
                 lattice_disorder: t.lattice_disorder,
+                slices: t.slices,
                 image: None,
             });
         };
@@ -222,6 +229,7 @@ impl TryFrom<SpecimenToml> for SpecimenConfig {
             aggregate_min_size_mm: t.aggregate_min_size_mm,
             lattice_angle_deg: t.lattice_angle_deg,
             lattice_disorder: t.lattice_disorder,
+            slices: t.slices,
             image: Some(ImageConfig {
                 path,
                 blake3: t.image_blake3,
@@ -247,6 +255,7 @@ impl From<SpecimenConfig> for SpecimenToml {
             aggregate_min_size_mm: s.aggregate_min_size_mm,
             lattice_angle_deg: s.lattice_angle_deg,
             lattice_disorder: s.lattice_disorder,
+            slices: s.slices,
             image: image.map(|i| i.path.clone()),
             image_blake3: image.and_then(|i| i.blake3.clone()),
             image_mm_per_px: image.and_then(|i| i.mm_per_px),
@@ -570,6 +579,9 @@ fn resolve_image(image: &mut ImageConfig, config_path: &Path) -> Result<(), Conf
 /// `(√3 − 1)/2 ≈ 0.366` they never touch at the start.
 pub const MAX_LATTICE_DISORDER: f64 = 0.35;
 
+/// The most slices a specimen's thickness may hold.
+pub const MAX_SLICES: u32 = 64;
+
 const MM: f64 = 1e-3;
 const KPA: f64 = 1e3;
 const UM: f64 = 1e-6;
@@ -706,6 +718,27 @@ impl Config {
                          diameter; beyond it discs that are not lattice neighbours could touch \
                          at the start), got {disorder}"
                     ),
+                ));
+            }
+        }
+        if let Some(slices) = s.slices {
+            if !(1..=MAX_SLICES).contains(&slices) {
+                return Err(invalid(
+                    "specimen.slices",
+                    format!("must be in [1, {MAX_SLICES}], got {slices}"),
+                ));
+            }
+            let one_slice_only = if s.image.is_some() {
+                Some("a specimen read from an image (one face is one slice)")
+            } else if self.test.kind != TestKind::Its {
+                Some("the semi-circular bending and resilient modulus tests")
+            } else {
+                None
+            };
+            if let Some(what) = one_slice_only.filter(|_| slices > 1) {
+                return Err(invalid(
+                    "specimen.slices",
+                    format!("{what} take one slice; remove it or set 1"),
                 ));
             }
         }
@@ -1098,6 +1131,7 @@ impl Config {
                 aggregate_min_size_m: s.aggregate_min_size_mm * MM,
                 lattice_angle_rad: s.lattice_angle_deg.unwrap_or(0.0).to_radians(),
                 lattice_disorder: s.lattice_disorder.unwrap_or(0.0),
+                slices: s.slices.unwrap_or(1),
                 sieves_m: self.gradation.sieves_mm.iter().map(|d| d * MM).collect(),
                 passing: self
                     .gradation

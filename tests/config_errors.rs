@@ -384,3 +384,46 @@ fn the_lattice_disorder_is_checked_and_stays_out_of_old_configs() {
         );
     }
 }
+
+#[test]
+fn the_slices_are_checked_and_stay_out_of_old_configs() {
+    let with_slices = |text: &str, value: &str| {
+        replace_line(
+            text,
+            "aggregate_min_size_mm",
+            &format!("aggregate_min_size_mm = 4.75\nslices = {value}"),
+        )
+    };
+    let plain = Config::from_toml(&smoke_text(), Path::new("smoke.toml")).unwrap();
+    assert_eq!(plain.to_params().specimen.slices, 1);
+    assert!(!plain.to_toml().contains("slices"));
+    let stacked = Config::from_toml(&with_slices(&smoke_text(), "4"), Path::new("s.toml")).unwrap();
+    let spec = stacked.to_params().specimen;
+    assert_eq!(spec.slices, 4);
+    assert_eq!(spec.specimen_thickness_m(), 4.0 * spec.thickness_m);
+    assert_ne!(stacked.hash(), plain.hash());
+    for bad in ["0", "65"] {
+        let e = error_of(&with_slices(&smoke_text(), bad));
+        assert!(
+            e.contains("specimen.slices") && e.contains("[1, 64]"),
+            "{bad}: {e}"
+        );
+    }
+    let e = error_of(&with_slices(&smoke_text(), "-1"));
+    assert!(e.contains("slices"), "{e}");
+    let scb = std::fs::read_to_string(common::repo_path("configs/mdc19-scb.toml")).unwrap();
+    let e = error_of(&with_slices(&scb, "2"));
+    assert!(
+        e.contains("specimen.slices") && e.contains("semi-circular"),
+        "{e}"
+    );
+    assert!(Config::from_toml(&with_slices(&scb, "1"), Path::new("s.toml")).is_ok());
+    let image = std::fs::read_to_string(common::repo_path("configs/mdc19-image.toml")).unwrap();
+    let e = Config::from_toml(
+        &with_slices(&image, "2"),
+        &common::repo_path("configs/x.toml"),
+    )
+    .expect_err("an image specimen of two slices must be rejected")
+    .to_string();
+    assert!(e.contains("specimen.slices") && e.contains("image"), "{e}");
+}

@@ -1,7 +1,7 @@
 //! The disordered lattice (`specimen.lattice_disorder`): which discs leave their sites and by
 //! how much, a specimen that starts free of force on the regular lattice's pairs, energy
-//! closure and elasticity of a disordered elastic specimen, and the same results on any thread
-//! count and across a snapshot.
+//! closure and elasticity of a disordered elastic specimen (tests/slices.rs runs one on two
+//! thread counts and across a snapshot).
 
 mod common;
 
@@ -178,36 +178,4 @@ fn disorder_leaves_an_elastic_specimen_nearly_as_stiff() {
         (disordered - rows).abs() < 0.1 * rows,
         "disordered {disordered:.4e} mm/N, regular {rows:.4e} mm/N"
     );
-}
-
-#[test]
-fn a_disordered_run_is_the_same_on_any_thread_count_and_across_a_snapshot() {
-    let mut config = common::smoke_config();
-    config.specimen.lattice_disorder = Some(DISORDER);
-    let params = config.to_params();
-    let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
-            let mut sim = Simulation::new(&params, 7).unwrap();
-            sim.advance(30_000);
-            sim
-        })
-    };
-    let (mut one, two) = (run(1), run(2));
-    assert_eq!(one, two);
-    let encode =
-        |s: &Simulation| bincode::serde::encode_to_vec(s, bincode::config::standard()).unwrap();
-    let (mut restored, _): (Simulation, usize) =
-        bincode::serde::decode_from_slice(&encode(&one), bincode::config::standard()).unwrap();
-    // Go on past the first broken bonds, which the snapshot must not change either.
-    let mut steps = 0;
-    while one.broken().total() == 0 && steps < 400_000 {
-        steps += one.advance(20_000);
-    }
-    assert!(one.broken().total() > 0, "no bond broke in {steps} steps");
-    restored.advance(steps);
-    assert_eq!(encode(&one), encode(&restored));
 }

@@ -29,15 +29,17 @@ use crate::model::team::prefetch;
 const LINK_REACH: f64 = 1.01;
 
 /// The pairs `(i, j)`, `i < j`, sorted, that are linked at the start: lattice neighbours among
-/// `positions` (discs of diameter `disc_diameter`, m) of which at least one is mastic.
+/// `positions` (discs of diameter `disc_diameter`, m) of the same slice (`slice_of`) of which
+/// at least one is mastic.
 pub fn link_pairs(
     positions: &[DVec2],
     materials: &[Material],
+    slice_of: &[u16],
     disc_diameter: f64,
 ) -> Vec<(u32, u32)> {
     let is_mastic = |i: u32| materials[i as usize] == Material::Mastic;
     pairs_within(positions, LINK_REACH * disc_diameter, |i, j| {
-        is_mastic(i) || is_mastic(j)
+        slice_of[i as usize] == slice_of[j as usize] && (is_mastic(i) || is_mastic(j))
     })
 }
 

@@ -354,7 +354,12 @@ pub struct ScbReport {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SpecimenReport {
     pub diameter_mm: f64,
+    /// The whole specimen's thickness: its slices' together.
     pub thickness_mm: f64,
+    /// Slices of independent mesostructure in the thickness (`specimen.slices`); written only
+    /// when more than one.
+    #[serde(default = "one_slice", skip_serializing_if = "is_one_slice")]
+    pub slices: u32,
     pub disc_diameter_mm: f64,
     pub specimen_discs: usize,
     pub steel_discs: usize,
@@ -365,6 +370,14 @@ pub struct SpecimenReport {
     pub void_area_fraction: f64,
     pub mass_kg: f64,
     pub bulk_density_kg_m3: f64,
+}
+
+fn one_slice() -> u32 {
+    1
+}
+
+fn is_one_slice(slices: &u32) -> bool {
+    *slices == 1
 }
 
 /// Average Cauchy stress (Pa, plane stress over thickness `t`) in a circle of radius `rho`

@@ -234,6 +234,9 @@ pub struct SpecimenParams {
     /// away from the fixtures and gauges starts off its lattice site (0: the regular lattice;
     /// docs/model.md §3.1).
     pub lattice_disorder: f64,
+    /// Slices of independent mesostructure that make up the specimen's thickness, each
+    /// `thickness_m` thick, pressed by the same fixtures (docs/model.md §1).
+    pub slices: u32,
     /// Sieve openings, largest first (m).
     pub sieves_m: Vec<f64>,
     /// Fraction passing each sieve (0..1).
@@ -241,6 +244,14 @@ pub struct SpecimenParams {
     pub binder_density_kg_m3: f64,
     /// Binder content by weight of mixture (0..1).
     pub binder_content: f64,
+}
+
+impl SpecimenParams {
+    /// The thickness of the whole specimen (m): its slices' together, which turns the load on
+    /// the fixtures into a stress or an energy per area.
+    pub fn specimen_thickness_m(&self) -> f64 {
+        self.thickness_m * f64::from(self.slices)
+    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]

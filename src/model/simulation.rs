@@ -262,7 +262,7 @@ impl Simulation {
         let (top, bottom) = self.rig().strips();
         Geometry {
             specimen_diameter_m: self.params.specimen.diameter_m,
-            thickness_m: self.params.specimen.thickness_m,
+            thickness_m: self.params.specimen.specimen_thickness_m(),
             disc_radius_m: self.engine.radius,
             materials: self.engine.materials().to_vec(),
             particle_of: self.engine.particle_of().to_vec(),

@@ -34,6 +34,9 @@ pub struct Specimen {
     /// The aggregate particle a disc belongs to (aggregate discs only).
     pub particle_of: Vec<Option<u32>>,
     pub particles: u32,
+    /// The slice of the specimen's thickness a disc belongs to (`specimen.slices`; 0 for the
+    /// fixtures' discs, which meet every slice). Discs of two slices never interact.
+    pub slice_of: Vec<u16>,
     /// The test's fixtures, the driven one first: the top and the bottom strip of the
     /// indirect-tension rig, or the loading head and the left and right supports of
     /// semi-circular bending.
@@ -335,8 +338,109 @@ fn place_particles(sizes: &[f64], specimen_radius: f64, rng: &mut ChaCha8Rng) ->
     placed
 }
 
-/// Builds the specimen for `params` and `seed`.
+/// Builds the specimen for `params` and `seed`: one slice, or with `specimen.slices = N` the N
+/// slices of [`stack_slices`].
 pub fn generate(params: &ModelParams, seed: u64) -> Result<Specimen, GenerationError> {
+    let slices = params.specimen.slices;
+    if slices <= 1 {
+        return generate_slice(params, seed);
+    }
+    let specimens = (0..slices)
+        .map(|k| generate_slice(params, slice_seed(seed, k)))
+        .collect::<Result<Vec<_>, _>>()?;
+    stack_slices(params, specimens)
+}
+
+/// The seed of slice `k` of a specimen of `seed`: the seed itself for the first slice, so that
+/// a specimen's first slice is the one-slice specimen of its seed; for the others a SplitMix64
+/// mix of the two, far from every small seed a campaign uses.
+pub fn slice_seed(seed: u64, k: u32) -> u64 {
+    if k == 0 {
+        return seed;
+    }
+    let mut z = seed.wrapping_add(u64::from(k).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The specimen whose thickness is the slices `specimens`, one over the other: each keeps its
+/// discs, stones, pores and gauges, at the same place in the plane, and its discs meet only
+/// their own slice's; the fixtures are laid once against all of them and press on every slice,
+/// as a laboratory's rigid strips press on the whole thickness. The gauges read the mean over
+/// the slices. The statistics add the slices' discs; the outline's area is one slice's.
+fn stack_slices(
+    params: &ModelParams,
+    specimens: Vec<Specimen>,
+) -> Result<Specimen, GenerationError> {
+    let mut positions = Vec::new();
+    let mut materials = Vec::new();
+    let mut particle_of = Vec::new();
+    let mut slice_of = Vec::new();
+    let (mut left_gauge, mut right_gauge) = (Vec::new(), Vec::new());
+    let mut particles = 0u32;
+    let mut stats = SpecimenStats {
+        steel_discs: 0,
+        ..specimens[0].stats.clone()
+    };
+    let counts = |s: &SpecimenStats| {
+        [
+            s.lattice_sites,
+            s.aggregate_discs,
+            s.mastic_discs,
+            s.void_discs,
+            s.aggregate_particles,
+        ]
+    };
+    let mut totals = [0usize; 5];
+    for (k, slice) in specimens.iter().enumerate() {
+        let steel: usize = slice.fixtures.iter().map(|f| f.discs.len()).sum();
+        let discs = slice.positions.len() - steel;
+        let base = positions.len() as u32;
+        positions.extend_from_slice(&slice.positions[..discs]);
+        materials.extend_from_slice(&slice.materials[..discs]);
+        particle_of.extend(
+            slice.particle_of[..discs]
+                .iter()
+                .map(|p| p.map(|p| p + particles)),
+        );
+        slice_of.extend(std::iter::repeat_n(k as u16, discs));
+        left_gauge.extend(slice.left_gauge.iter().map(|i| i + base));
+        right_gauge.extend(slice.right_gauge.iter().map(|i| i + base));
+        particles += slice.particles;
+        for (total, count) in totals.iter_mut().zip(counts(&slice.stats)) {
+            *total += count;
+        }
+    }
+    let fixtures = add_fixtures(params, &mut positions, &mut materials, &mut particle_of)?;
+    slice_of.resize(positions.len(), 0);
+    let [sites, aggregate, mastic, voids, stones] = totals;
+    let n = sites as f64;
+    stats.lattice_sites = sites;
+    stats.aggregate_discs = aggregate;
+    stats.mastic_discs = mastic;
+    stats.void_discs = voids;
+    stats.aggregate_particles = stones;
+    stats.steel_discs = fixtures.iter().map(|f| f.discs.len()).sum();
+    stats.aggregate_fraction = aggregate as f64 / n;
+    stats.mastic_fraction = mastic as f64 / n;
+    stats.void_fraction = voids as f64 / n;
+    Ok(Specimen {
+        disc_radius: specimens[0].disc_radius,
+        positions,
+        materials,
+        particle_of,
+        particles,
+        slice_of,
+        fixtures,
+        left_gauge,
+        right_gauge,
+        stats,
+    })
+}
+
+/// Builds one slice of the specimen for `params` and `seed`.
+fn generate_slice(params: &ModelParams, seed: u64) -> Result<Specimen, GenerationError> {
     let spec = &params.specimen;
     let d = spec.disc_diameter_m;
     let radius = spec.diameter_m / 2.0;
@@ -497,7 +601,6 @@ fn assemble(
     let spec = &params.specimen;
     let d = spec.disc_diameter_m;
     let r = d / 2.0;
-    let radius = spec.diameter_m / 2.0;
     let volumes = volumetrics(spec, params.aggregate.density_kg_m3);
     let shape = Shape::of(params);
     let inside: Vec<bool> = sites.iter().map(|&p| shape.holds(p)).collect();
@@ -580,7 +683,8 @@ fn assemble(
     let held_by_links = {
         let mut first_link: Vec<Option<DVec2>> = vec![None; specimen_discs];
         let mut held = vec![false; specimen_discs];
-        for (i, j) in link_pairs(&positions[..specimen_discs], &materials, d) {
+        let one_slice = vec![0; specimen_discs];
+        for (i, j) in link_pairs(&positions[..specimen_discs], &materials, &one_slice, d) {
             let along = positions[j as usize] - positions[i as usize];
             for k in [i as usize, j as usize] {
                 match first_link[k] {
@@ -621,7 +725,52 @@ fn assemble(
         }
     };
 
-    let specimen_positions = &positions[..specimen_discs];
+    let fixture_lists = add_fixtures(params, &mut positions, &mut materials, &mut disc_particle)?;
+
+    let aggregate_discs = materials
+        .iter()
+        .filter(|m| **m == Material::Aggregate)
+        .count();
+    let mastic_discs = specimen_discs - aggregate_discs;
+    let n = kept_sites as f64;
+    Ok(Specimen {
+        disc_radius: r,
+        particles: particle_count,
+        stats: SpecimenStats {
+            lattice_sites: kept_sites,
+            aggregate_discs,
+            mastic_discs,
+            steel_discs: fixture_lists.iter().map(|f| f.discs.len()).sum(),
+            void_discs: voids,
+            aggregate_particles: particle_count as usize,
+            target_aggregate_fraction,
+            aggregate_fraction: aggregate_discs as f64 / n,
+            mastic_fraction: mastic_discs as f64 / n,
+            void_fraction: voids as f64 / n,
+            mastic_density_kg_m3: volumes.mastic_density_kg_m3,
+            specimen_area_m2: shape.area(spec.diameter_m),
+        },
+        slice_of: vec![0; positions.len()],
+        positions,
+        materials,
+        particle_of: disc_particle,
+        fixtures: fixture_lists,
+        left_gauge,
+        right_gauge,
+    })
+}
+
+/// Lays the test's fixtures against the specimen discs `positions` (with their `materials`
+/// and particles): appends their steel discs and returns them, the driven one first.
+fn add_fixtures(
+    params: &ModelParams,
+    positions: &mut Vec<DVec2>,
+    materials: &mut Vec<Material>,
+    disc_particle: &mut Vec<Option<u32>>,
+) -> Result<Vec<Fixture>, GenerationError> {
+    let d = params.specimen.disc_diameter_m;
+    let radius = params.specimen.diameter_m / 2.0;
+    let specimen_positions = &positions[..];
     // Each fixture's discs, and the axle it turns about if it turns.
     let fixture_discs: Vec<(Vec<DVec2>, Option<DVec2>)> = match params.test {
         TestParams::Its | TestParams::ResilientModulus(_) => {
@@ -661,35 +810,5 @@ fn assemble(
             axle,
         });
     }
-
-    let aggregate_discs = materials
-        .iter()
-        .filter(|m| **m == Material::Aggregate)
-        .count();
-    let mastic_discs = specimen_discs - aggregate_discs;
-    let n = kept_sites as f64;
-    Ok(Specimen {
-        disc_radius: r,
-        particles: particle_count,
-        stats: SpecimenStats {
-            lattice_sites: kept_sites,
-            aggregate_discs,
-            mastic_discs,
-            steel_discs: fixture_lists.iter().map(|f| f.discs.len()).sum(),
-            void_discs: voids,
-            aggregate_particles: particle_count as usize,
-            target_aggregate_fraction,
-            aggregate_fraction: aggregate_discs as f64 / n,
-            mastic_fraction: mastic_discs as f64 / n,
-            void_fraction: voids as f64 / n,
-            mastic_density_kg_m3: volumes.mastic_density_kg_m3,
-            specimen_area_m2: shape.area(spec.diameter_m),
-        },
-        positions,
-        materials,
-        particle_of: disc_particle,
-        fixtures: fixture_lists,
-        left_gauge,
-        right_gauge,
-    })
+    Ok(fixture_lists)
 }

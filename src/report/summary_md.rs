@@ -73,10 +73,17 @@ pub fn summary_md(summary: &Summary, history: &[HistoryRow], files: &ReportFiles
         ),
         (
             "Specimen",
-            format!(
-                "D = {} mm, t = {} mm, discs of {} mm",
-                spec.diameter_mm, spec.thickness_mm, spec.disc_diameter_mm
-            ),
+            if spec.slices > 1 {
+                format!(
+                    "D = {} mm, t = {} mm in {} slices of independent mesostructure, discs of {} mm",
+                    spec.diameter_mm, spec.thickness_mm, spec.slices, spec.disc_diameter_mm
+                )
+            } else {
+                format!(
+                    "D = {} mm, t = {} mm, discs of {} mm",
+                    spec.diameter_mm, spec.thickness_mm, spec.disc_diameter_mm
+                )
+            },
         ),
         (
             "Discs",

@@ -140,6 +140,7 @@ impl Engine {
         let pairs = link_pairs(
             &specimen.positions[..specimen_discs],
             &specimen.materials,
+            &specimen.slice_of,
             d,
         );
         let links: Vec<Link> = pairs
@@ -178,6 +179,7 @@ impl Engine {
             positions: start_positions,
             materials: specimen.materials.clone(),
             particle_of: specimen.particle_of.clone(),
+            slice_of: specimen.slice_of.clone(),
             disc_body,
             disc_offset,
             disc_mass,

@@ -44,6 +44,9 @@ pub struct Engine {
 
     materials: Vec<Material>,
     particle_of: Vec<Option<u32>>,
+    /// The slice of the thickness each disc belongs to (the fixtures' discs: 0, and they meet
+    /// every slice); discs of two slices never make a contact.
+    slice_of: Vec<u16>,
     positions: Vec<DVec2>,
     velocities: Vec<DVec2>,
     spins: Vec<f64>,
@@ -110,6 +113,7 @@ impl Engine {
             ("spins", self.spins.len()),
             ("materials", self.materials.len()),
             ("particle numbers", self.particle_of.len()),
+            ("slice numbers", self.slice_of.len()),
             ("disc bodies", self.disc_body.len()),
             ("disc offsets", self.disc_offset.len()),
             ("disc masses", self.disc_mass.len()),
@@ -234,6 +238,7 @@ impl Engine {
         let cutoff = 2.0 * self.radius * (1.0 + SKIN);
         let materials = &self.materials;
         let disc_body = &self.disc_body;
+        let slice_of = &self.slice_of;
         let links = &self.links;
         let adjacency = &self.link_adjacency;
         let is_linked = |i: u32, j: u32| {
@@ -247,9 +252,13 @@ impl Engine {
             })
         };
         let pairs = pairs_within(&self.positions, cutoff, |i, j| {
+            let steel = (
+                materials[i as usize] == Material::Steel,
+                materials[j as usize] == Material::Steel,
+            );
             disc_body[i as usize] != disc_body[j as usize]
-                && !(materials[i as usize] == Material::Steel
-                    && materials[j as usize] == Material::Steel)
+                && !(steel.0 && steel.1)
+                && (steel.0 || steel.1 || slice_of[i as usize] == slice_of[j as usize])
                 && !is_linked(i, j)
         });
         let old = std::mem::take(&mut self.contacts);

@@ -214,7 +214,11 @@ impl StripRig {
             } else {
                 peak.top_displacement_m * 1e3
             },
-            its_kpa: indirect_tensile_strength(peak_load, spec.thickness_m, spec.diameter_m) / 1e3,
+            its_kpa: indirect_tensile_strength(
+                peak_load,
+                spec.specimen_thickness_m(),
+                spec.diameter_m,
+            ) / 1e3,
             broken: *engine.broken(),
             bonds: engine.links().len(),
             test,
@@ -254,7 +258,7 @@ impl StripRig {
         let specimen_discs = positions.len() - self.top_strip.len() - self.bottom_strip.len();
         let mass: f64 =
             engine.disc_masses()[..specimen_discs].iter().sum::<f64>() / params.numerics.mass_scale;
-        let volume = stats.specimen_area_m2 * spec.thickness_m;
+        let volume = stats.specimen_area_m2 * spec.specimen_thickness_m();
         Summary {
             mixture: params.mixture.clone(),
             seed,
@@ -266,15 +270,19 @@ impl StripRig {
             sim_time_s: engine.time(),
             wall_s,
             peak_load_n: peak.load_n,
-            its_kpa: indirect_tensile_strength(peak.load_n, spec.thickness_m, spec.diameter_m)
-                / 1e3,
+            its_kpa: indirect_tensile_strength(
+                peak.load_n,
+                spec.specimen_thickness_m(),
+                spec.diameter_m,
+            ) / 1e3,
             top_displacement_at_peak_mm: peak.top_displacement_m * 1e3,
             horizontal_deformation_at_peak_mm: peak.horizontal_deformation_m * 1e3,
             broken_bonds: engine.broken().total(),
             broken: *engine.broken(),
             specimen: SpecimenReport {
                 diameter_mm: spec.diameter_m * 1e3,
-                thickness_mm: spec.thickness_m * 1e3,
+                thickness_mm: spec.specimen_thickness_m() * 1e3,
+                slices: spec.slices,
                 disc_diameter_mm: spec.disc_diameter_m * 1e3,
                 specimen_discs,
                 steel_discs: self.top_strip.len() + self.bottom_strip.len(),
@@ -299,7 +307,7 @@ impl StripRig {
             post_peak: PostPeak::from_history(
                 &self.history,
                 peak.step,
-                spec.diameter_m * spec.thickness_m,
+                spec.diameter_m * spec.specimen_thickness_m(),
             ),
             crack: CrackFigures::along(
                 engine.links(),
@@ -311,7 +319,7 @@ impl StripRig {
                 &self.history,
                 peak.step,
                 spec.diameter_m * 1e3,
-                spec.thickness_m * 1e3,
+                spec.specimen_thickness_m() * 1e3,
             ),
             resilient_modulus: None,
             scb: None,
