@@ -1,7 +1,7 @@
 //! The disordered lattice (`specimen.lattice_disorder`): which discs leave their sites and by
-//! how much, a specimen that starts free of force on the regular lattice's pairs, energy
-//! closure and elasticity of a disordered elastic specimen (tests/slices.rs runs one on two
-//! thread counts and across a snapshot).
+//! how much, and a specimen that starts free of force on the regular lattice's pairs
+//! (tests/elastic_specimen.rs closes the energy of a disordered elastic specimen and measures
+//! its stiffness, tests/slices.rs runs one on two thread counts and across a snapshot).
 
 mod common;
 
@@ -28,12 +28,7 @@ fn mastic_discs_away_from_the_rig_leave_their_sites_uniformly_within_the_disorde
     let seed = 2;
     let specimen = generate(&params, seed).unwrap();
     let sim = Simulation::new(&params, seed).unwrap();
-    let steel: Vec<DVec2> = specimen
-        .fixtures
-        .iter()
-        .flat_map(|f| &f.discs)
-        .map(|&i| specimen.positions[i as usize])
-        .collect();
+    let steel: Vec<DVec2> = specimen.fixture_positions().collect();
     let gauges: Vec<u32> = specimen
         .left_gauge
         .iter()
@@ -122,60 +117,4 @@ fn a_disordered_specimen_keeps_the_lattice_pairs_and_starts_free_of_force() {
             }
         }
     }
-}
-
-/// An elastic, homogeneous mastic specimen of 50.8 mm with the lattice's disorder set.
-fn elastic(disorder: Option<f64>) -> Config {
-    let mut config = common::elastic_config(50.8, 6.35);
-    config.specimen.lattice_disorder = disorder;
-    config
-}
-
-#[test]
-fn an_undamped_disordered_elastic_lattice_conserves_energy() {
-    let mut config = elastic(Some(DISORDER));
-    config.specimen.diameter_mm = 30.0;
-    config.loading.strip_width_mm = 3.75;
-    config.model.contact_damping_ratio = 0.0;
-    config.model.friction_coefficient = 0.0;
-    let mut sim = Simulation::new(&config.to_params(), 1).unwrap();
-    sim.advance(40_000);
-    let e = sim.energy_report();
-    assert!(e.work_in_j > 0.0);
-    let stored = e.strain_energy_j + e.kinetic_j;
-    assert!(
-        (e.work_in_j - stored).abs() < 1e-3 * e.work_in_j,
-        "work {} vs strain + kinetic {}",
-        e.work_in_j,
-        stored
-    );
-    assert!(e.fracture_j == 0.0, "{e:?}");
-}
-
-/// The horizontal diametral deformation (mm) per newton of load once the top strip has
-/// travelled 0.25 mm.
-fn horizontal_compliance(config: &Config) -> f64 {
-    let mut config = config.clone();
-    config.model.contact_damping_ratio = 0.3;
-    let mut sim = Simulation::new(&config.to_params(), 3).unwrap();
-    while sim.telemetry().top_displacement_mm < 0.25 {
-        sim.advance(100);
-    }
-    let (top, bottom) = sim.loads();
-    sim.telemetry().horizontal_deformation_mm / (0.5 * (top + bottom))
-}
-
-#[test]
-fn disorder_leaves_an_elastic_specimen_nearly_as_stiff() {
-    // Every link keeps its kind's stiffness while the disorder turns and stretches it: the
-    // network's stiffness is the regular lattice's only on average. A disorder of 0.3 d must
-    // not change how much the specimen widens under a load by more than 10 % (docs/model.md
-    // §3.1 gives the figure).
-    let rows = horizontal_compliance(&elastic(None));
-    let disordered = horizontal_compliance(&elastic(Some(DISORDER)));
-    eprintln!("widening: disordered {disordered:.4e} mm/N, regular {rows:.4e} mm/N");
-    assert!(
-        (disordered - rows).abs() < 0.1 * rows,
-        "disordered {disordered:.4e} mm/N, regular {rows:.4e} mm/N"
-    );
 }

@@ -1,9 +1,11 @@
 //! The lattice as an elastic continuum: energy conservation without damping, and the Hondros
-//! stress field at the centre of a disc loaded by strips.
+//! stress field at the centre of a disc loaded by strips, on the regular lattice, a turned one
+//! and a disordered one.
 
 mod common;
 
 use glam::DVec2;
+use itsdem::config::Config;
 use itsdem::model::measure::average_stress;
 use itsdem::model::Simulation;
 
@@ -66,34 +68,38 @@ fn centre_stress_of_an_elastic_specimen_follows_hondros() {
 
 #[test]
 fn undamped_elastic_lattice_conserves_energy() {
-    let mut config = common::elastic_config(30.0, 3.75);
-    config.model.contact_damping_ratio = 0.0;
-    config.model.local_damping = 0.0;
-    config.model.friction_coefficient = 0.0;
-    let mut sim = Simulation::new(&config.to_params(), 1).unwrap();
-    sim.advance(40_000);
-    let e = sim.energy_report();
-    assert!(e.work_in_j > 0.0);
-    let stored = e.strain_energy_j + e.kinetic_j;
-    assert!(
-        (e.work_in_j - stored).abs() < 1e-3 * e.work_in_j,
-        "work {} vs strain + kinetic {}",
-        e.work_in_j,
-        stored
-    );
-    assert!(
-        e.fracture_j == 0.0 && e.damping_j < 1e-9 * e.work_in_j,
-        "{e:?}"
-    );
-    assert!(e.viscous_j < 1e-6 * e.work_in_j);
+    // On the regular lattice and on a disordered one, whose links rest at their own lengths.
+    for disorder in [None, Some(0.3)] {
+        let mut config = common::elastic_config(30.0, 3.75);
+        config.specimen.lattice_disorder = disorder;
+        config.model.contact_damping_ratio = 0.0;
+        config.model.local_damping = 0.0;
+        config.model.friction_coefficient = 0.0;
+        let mut sim = Simulation::new(&config.to_params(), 1).unwrap();
+        sim.advance(40_000);
+        let e = sim.energy_report();
+        assert!(e.work_in_j > 0.0);
+        let stored = e.strain_energy_j + e.kinetic_j;
+        assert!(
+            (e.work_in_j - stored).abs() < 1e-3 * e.work_in_j,
+            "disorder {disorder:?}: work {} vs strain + kinetic {}",
+            e.work_in_j,
+            stored
+        );
+        assert!(
+            e.fracture_j == 0.0 && e.damping_j < 1e-9 * e.work_in_j,
+            "disorder {disorder:?}: {e:?}"
+        );
+        assert!(e.viscous_j < 1e-6 * e.work_in_j);
+    }
 }
 
-/// The horizontal diametral deformation (mm) per newton of load of an elastic specimen built on
-/// a lattice turned by `angle_deg`, once the top strip has travelled `travel_mm`.
-fn horizontal_compliance(angle_deg: f64, travel_mm: f64) -> f64 {
+/// The horizontal diametral deformation (mm) per newton of load of an elastic specimen of 50.8
+/// mm whose lattice `shape` sets, once the top strip has travelled `travel_mm`.
+fn horizontal_compliance(shape: impl FnOnce(&mut Config), travel_mm: f64) -> f64 {
     let mut config = common::elastic_config(50.8, 6.35);
     config.model.contact_damping_ratio = 0.3;
-    config.specimen.lattice_angle_deg = Some(angle_deg);
+    shape(&mut config);
     let mut sim = Simulation::new(&config.to_params(), 3).unwrap();
     while sim.telemetry().top_displacement_mm < travel_mm {
         sim.advance(100);
@@ -108,13 +114,28 @@ fn turning_the_lattice_leaves_an_elastic_specimen_as_stiff() {
     // change how much a homogeneous elastic disc widens under a given load. (The travel is no
     // measure of it: it holds the indentation of the discs that meet the strips, which the
     // turn rearranges.)
-    let rows = horizontal_compliance(0.0, 0.25);
+    let rows = horizontal_compliance(|_| {}, 0.25);
     for angle in [15.0, 30.0] {
-        let turned = horizontal_compliance(angle, 0.25);
+        let turned = horizontal_compliance(|c| c.specimen.lattice_angle_deg = Some(angle), 0.25);
         eprintln!("widening at {angle} degrees: {turned:.3e} mm/N against {rows:.3e} mm/N");
         assert!(
             (turned - rows).abs() < 0.01 * rows,
             "{angle} degrees: {turned:.3e} mm/N, horizontal rows {rows:.3e} mm/N"
         );
     }
+}
+
+#[test]
+fn disorder_leaves_an_elastic_specimen_nearly_as_stiff() {
+    // Every link keeps its kind's stiffness while the disorder turns and stretches it: the
+    // network's stiffness is the regular lattice's only on average. A disorder of 0.3 d must
+    // not change how much the specimen widens under a load by more than 10 % (docs/model.md
+    // §1 gives the figure).
+    let rows = horizontal_compliance(|_| {}, 0.25);
+    let disordered = horizontal_compliance(|c| c.specimen.lattice_disorder = Some(0.3), 0.25);
+    eprintln!("widening: disordered {disordered:.4e} mm/N, regular {rows:.4e} mm/N");
+    assert!(
+        (disordered - rows).abs() < 0.1 * rows,
+        "disordered {disordered:.4e} mm/N, regular {rows:.4e} mm/N"
+    );
 }

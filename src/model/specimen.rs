@@ -90,6 +90,14 @@ pub enum Site {
 }
 
 impl Specimen {
+    /// Where the fixtures' discs are (m).
+    pub fn fixture_positions(&self) -> impl Iterator<Item = DVec2> + '_ {
+        self.fixtures
+            .iter()
+            .flat_map(|f| &f.discs)
+            .map(|&i| self.positions[i as usize])
+    }
+
     /// Every lattice site of the specimen, in [`specimen_lattice`] order: what [`from_layout`]
     /// builds the specimen from.
     pub fn layout(&self, params: &ModelParams) -> Vec<Site> {

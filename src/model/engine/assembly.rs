@@ -247,12 +247,7 @@ fn disordered(params: &ModelParams, specimen: &Specimen, seed: u64) -> Vec<DVec2
         return positions;
     }
     let d = params.specimen.disc_diameter_m;
-    let steel: Vec<DVec2> = specimen
-        .fixtures
-        .iter()
-        .flat_map(|f| &f.discs)
-        .map(|&i| specimen.positions[i as usize])
-        .collect();
+    let steel: Vec<DVec2> = specimen.fixture_positions().collect();
     let mut still = vec![false; positions.len()];
     for &i in specimen.left_gauge.iter().chain(&specimen.right_gauge) {
         still[i as usize] = true;
