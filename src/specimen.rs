@@ -132,6 +132,9 @@ pub struct SpecimenReport {
     /// "image" or "gradation".
     pub source: &'static str,
     pub seed: Option<u64>,
+    /// Slices of independent mesostructure (`specimen.slices`); written only when more than one.
+    #[serde(skip_serializing_if = "is_one_slice")]
+    pub slices: u32,
     pub lattice_sites: usize,
     pub discs: usize,
     pub aggregate_discs: usize,
@@ -148,6 +151,10 @@ pub struct SpecimenReport {
     pub size_distribution: Vec<SieveRow>,
     pub image: Option<ImageReport>,
     pub overlay: Option<PathBuf>,
+}
+
+fn is_one_slice(slices: &u32) -> bool {
+    *slices == 1
 }
 
 /// Area-equivalent diameters (m) of the specimen's particles, from their disc counts.
@@ -211,6 +218,7 @@ pub fn report(config: &Config, params: &ModelParams, built: &Built, seed: u64) -
             "gradation"
         },
         seed: image.is_none().then_some(seed),
+        slices: params.specimen.slices,
         lattice_sites: s.lattice_sites,
         discs: s.aggregate_discs + s.mastic_discs,
         aggregate_discs: s.aggregate_discs,
@@ -287,9 +295,18 @@ pub fn describe(report: &SpecimenReport, min_size_mm: f64) -> Vec<String> {
             ));
         }
         (None, seed) => lines.push(format!(
-            "{} seed {}: specimen drawn from the gradation",
+            "{} seed {}: specimen drawn from the gradation{}",
             report.mixture,
-            seed.unwrap_or_default()
+            seed.unwrap_or_default(),
+            if report.slices > 1 {
+                format!(
+                    ", {} slices of independent mesostructure (their discs and the picture \
+                     hold them all, one over the other)",
+                    report.slices
+                )
+            } else {
+                String::new()
+            }
         )),
     }
     lines.push(format!(

@@ -173,3 +173,42 @@ fn a_disordered_two_slice_run_is_the_same_on_any_thread_count_and_across_a_snaps
     restored.advance(steps);
     assert_eq!(encode(&one), encode(&restored));
 }
+
+#[test]
+fn the_specimen_command_says_how_many_slices_it_drew() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(common::repo_path("configs/smoke.toml")).unwrap();
+    let text = text.replace("aggregate_min_size_mm", "slices = 3\naggregate_min_size_mm");
+    let config = dir.path().join("three.toml");
+    std::fs::write(&config, text).unwrap();
+    let picture = dir.path().join("pic");
+    let args = |json: bool| {
+        let mut args = vec![
+            std::ffi::OsStr::new("specimen"),
+            config.as_os_str(),
+            std::ffi::OsStr::new("--out"),
+            picture.as_os_str(),
+        ];
+        if json {
+            args.push(std::ffi::OsStr::new("--json"));
+        }
+        args
+    };
+    let stdout = common::itsdem_ok(&args(false));
+    assert!(
+        stdout.contains("3 slices of independent mesostructure"),
+        "{stdout}"
+    );
+    let report: serde_json::Value = serde_json::from_str(&common::itsdem_ok(&args(true))).unwrap();
+    assert_eq!(report["slices"], 3);
+    let plain = common::smoke_config().to_params();
+    let mastic: usize = (0..3)
+        .map(|k| {
+            generate(&plain, slice_seed(1, k))
+                .unwrap()
+                .stats
+                .mastic_discs
+        })
+        .sum();
+    assert_eq!(report["mastic_discs"].as_u64(), Some(mastic as u64));
+}
