@@ -346,8 +346,8 @@ fn place_particles(sizes: &[f64], specimen_radius: f64, rng: &mut ChaCha8Rng) ->
     placed
 }
 
-/// Builds the specimen for `params` and `seed`: one slice, or with `specimen.slices = N` the N
-/// slices of [`stack_slices`].
+/// Builds the specimen for `params` and `seed`: one slice, or with `specimen.slices = N` N
+/// slices one over the other, the first from `seed` and slice k from [`slice_seed`].
 pub fn generate(params: &ModelParams, seed: u64) -> Result<Specimen, GenerationError> {
     let slices = params.specimen.slices;
     if slices <= 1 {

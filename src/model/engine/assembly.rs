@@ -24,8 +24,8 @@ impl Engine {
     /// with an axle has the axle as its reference point and turns freely about it, with the
     /// moment of inertia of its discs about the axle, while the axle stays put. Returns the
     /// engine and the fixtures' bodies. Its first forces come from [`Engine::settle`]. With
-    /// `specimen.lattice_disorder` the mastic discs start off their sites ([`disordered`]),
-    /// drawn from `seed`.
+    /// `specimen.lattice_disorder` the mastic discs start off their sites, by offsets drawn
+    /// from `seed` (docs/model.md §1).
     pub fn assemble(params: &ModelParams, specimen: &Specimen, seed: u64) -> (Engine, Vec<u32>) {
         let fixtures = &specimen.fixtures;
         let spec = &params.specimen;
