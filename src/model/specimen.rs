@@ -90,6 +90,11 @@ pub enum Site {
 }
 
 impl Specimen {
+    /// How many discs the specimen has, the fixtures' steel discs (its last ones) left out.
+    pub fn specimen_discs(&self) -> usize {
+        self.positions.len() - self.fixtures.iter().map(|f| f.discs.len()).sum::<usize>()
+    }
+
     /// Where the fixtures' discs are (m).
     pub fn fixture_positions(&self) -> impl Iterator<Item = DVec2> + '_ {
         self.fixtures
@@ -387,23 +392,9 @@ fn stack_slices(
     let mut slice_of = Vec::new();
     let (mut left_gauge, mut right_gauge) = (Vec::new(), Vec::new());
     let mut particles = 0u32;
-    let mut stats = SpecimenStats {
-        steel_discs: 0,
-        ..specimens[0].stats.clone()
-    };
-    let counts = |s: &SpecimenStats| {
-        [
-            s.lattice_sites,
-            s.aggregate_discs,
-            s.mastic_discs,
-            s.void_discs,
-            s.aggregate_particles,
-        ]
-    };
-    let mut totals = [0usize; 5];
+    let mut stats = specimens[0].stats.clone();
     for (k, slice) in specimens.iter().enumerate() {
-        let steel: usize = slice.fixtures.iter().map(|f| f.discs.len()).sum();
-        let discs = slice.positions.len() - steel;
+        let discs = slice.specimen_discs();
         let base = positions.len() as u32;
         positions.extend_from_slice(&slice.positions[..discs]);
         materials.extend_from_slice(&slice.materials[..discs]);
@@ -416,23 +407,22 @@ fn stack_slices(
         left_gauge.extend(slice.left_gauge.iter().map(|i| i + base));
         right_gauge.extend(slice.right_gauge.iter().map(|i| i + base));
         particles += slice.particles;
-        for (total, count) in totals.iter_mut().zip(counts(&slice.stats)) {
-            *total += count;
+        if k > 0 {
+            let s = &slice.stats;
+            stats.lattice_sites += s.lattice_sites;
+            stats.aggregate_discs += s.aggregate_discs;
+            stats.mastic_discs += s.mastic_discs;
+            stats.void_discs += s.void_discs;
+            stats.aggregate_particles += s.aggregate_particles;
         }
     }
     let fixtures = add_fixtures(params, &mut positions, &mut materials, &mut particle_of)?;
     slice_of.resize(positions.len(), 0);
-    let [sites, aggregate, mastic, voids, stones] = totals;
-    let n = sites as f64;
-    stats.lattice_sites = sites;
-    stats.aggregate_discs = aggregate;
-    stats.mastic_discs = mastic;
-    stats.void_discs = voids;
-    stats.aggregate_particles = stones;
+    let n = stats.lattice_sites as f64;
     stats.steel_discs = fixtures.iter().map(|f| f.discs.len()).sum();
-    stats.aggregate_fraction = aggregate as f64 / n;
-    stats.mastic_fraction = mastic as f64 / n;
-    stats.void_fraction = voids as f64 / n;
+    stats.aggregate_fraction = stats.aggregate_discs as f64 / n;
+    stats.mastic_fraction = stats.mastic_discs as f64 / n;
+    stats.void_fraction = stats.void_discs as f64 / n;
     Ok(Specimen {
         disc_radius: specimens[0].disc_radius,
         positions,

@@ -136,7 +136,7 @@ impl Engine {
 
         // Links: lattice neighbours of which at least one is mastic, among the specimen's
         // discs (the fixtures' discs come last), found on the lattice's sites.
-        let specimen_discs = n - fixtures.iter().map(|f| f.discs.len()).sum::<usize>();
+        let specimen_discs = specimen.specimen_discs();
         let pairs = link_pairs(
             &specimen.positions[..specimen_discs],
             &specimen.materials,
