@@ -103,3 +103,42 @@ fn summary_post_peak_figures_are_those_of_the_run_history() {
         / (spec.diameter_m * spec.thickness_m);
     assert!(again.work_per_ligament_area_j_m2 > 0.0 && again.work_per_ligament_area_j_m2 <= bound);
 }
+
+#[test]
+fn the_work_after_the_peak_closes_over_its_ledger_terms() {
+    let config = common::smoke_config();
+    let sim = run_to_end(&config, 2);
+    let summary = sim.summary(0.0, "");
+    let split = summary
+        .post_peak_energy
+        .expect("the smoke run passes its peak");
+    let spec = &config.to_params().specimen;
+    let ligament = spec.diameter_m * spec.thickness_m;
+    // Conservation: the work after the peak is what it dissipated plus the change of stored
+    // energy, to 1 % of the whole test's work (the ledger's own tolerance).
+    let residual = (split.work_in_j_m2 - split.accounted_j_m2()).abs();
+    assert!(
+        residual <= 0.01 * summary.energy.work_in_j / ligament,
+        "residual {residual} J/m² of {split:?}"
+    );
+    // Dissipation only grows.
+    for term in [
+        split.fracture_j_m2,
+        split.viscous_j_m2,
+        split.damping_j_m2,
+        split.friction_j_m2,
+    ] {
+        assert!(term >= 0.0, "{split:?}");
+    }
+    // The crack runs after the peak, so fracture is the largest sink, and it is fed by the
+    // elastic energy the specimen released.
+    assert!(split.fracture_j_m2 > split.viscous_j_m2.max(split.damping_j_m2));
+    assert!(split.stored_change_j_m2 < 0.0, "{split:?}");
+    // A second way to the same work: ∫ P du over the averaged history rows.
+    let from_rows = summary.post_peak.work_per_ligament_area_j_m2;
+    assert!(
+        (from_rows - split.work_in_j_m2).abs() <= 0.05 * from_rows,
+        "history {from_rows} J/m², ledger {} J/m²",
+        split.work_in_j_m2
+    );
+}

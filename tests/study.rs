@@ -787,6 +787,27 @@ fn an_optional_field_the_config_leaves_out_can_be_varied() {
     assert_eq!(config.specimen.lattice_angle_deg, Some(15.0));
     let friction = config.loading.strip_friction_coefficient.unwrap();
     assert!((friction - 0.2).abs() < 1e-12, "{friction}");
+    // A whole-number field takes the nearest whole value: the slices of the thickness.
+    let slices = Study::load(&study_file(
+        &dir,
+        "slices.toml",
+        &format!("{head}{}", vary("specimen.slices", 1.0, 3.0)),
+    ))
+    .unwrap();
+    let counts: Vec<_> = [0.1, 0.5, 0.9]
+        .iter()
+        .map(|&u| slices.config_at(&[u]).unwrap().specimen.slices)
+        .collect();
+    assert_eq!(counts, [Some(1), Some(2), Some(3)]);
+    let e = load_error(
+        &dir,
+        "no_slices.toml",
+        &format!("{head}{}", vary("specimen.slices", 0.0, 3.0)),
+    );
+    assert!(
+        e.contains("specimen.slices") && e.contains("[1, 64]"),
+        "{e}"
+    );
     // Left out of the smoke config, both stay out of it.
     let smoke = common::smoke_config();
     assert_eq!(smoke.specimen.lattice_angle_deg, None);

@@ -23,7 +23,8 @@
 //! wrote format 1). Format 3: the specimen's parameters hold the lattice's angle (0.6.0 wrote
 //! format 2). Format 4: the bond laws hold the shape of their softening (0.7.0 wrote
 //! format 3). Format 5: the specimen's parameters hold the lattice's disorder and
-//! each link its rest opening (0.8.1 wrote format 4).
+//! each link its rest opening (0.8.1 wrote format 4). Format 6: a monotonic test holds the
+//! energy ledger at its peak.
 
 use std::path::{Path, PathBuf};
 
@@ -31,7 +32,7 @@ use crate::model::Simulation;
 use crate::output;
 
 pub const MAGIC: [u8; 8] = *b"ITSDEMCK";
-pub const FORMAT_VERSION: u32 = 5;
+pub const FORMAT_VERSION: u32 = 6;
 /// Checkpoints kept per run.
 pub const KEEP: usize = 3;
 const PREFIX: &str = "checkpoint-";

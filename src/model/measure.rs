@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::model::params::TestKind;
-use crate::model::post_peak::{CrackFigures, IdealCt, PostPeak, ScbFigures};
+use crate::model::post_peak::{CrackFigures, IdealCt, PostPeak, PostPeakEnergy, ScbFigures};
 
 /// Why a run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -312,6 +312,10 @@ pub struct Summary {
     /// The semi-circular bending figures (semi-circular bending tests only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scb: Option<ScbReport>,
+    /// Where the work after the peak went, from the energy ledger (monotonic tests past
+    /// their peak; absent from summaries before itsdem 0.9.0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub post_peak_energy: Option<PostPeakEnergy>,
 }
 
 impl Summary {

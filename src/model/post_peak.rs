@@ -6,7 +6,7 @@ use glam::DVec2;
 use serde::{Deserialize, Serialize};
 
 use crate::model::links::{BondStatus, Link};
-use crate::model::measure::HistoryRow;
+use crate::model::measure::{EnergyReport, HistoryRow};
 
 /// How the averaged load falls after its peak.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -74,6 +74,54 @@ impl PostPeak {
             largest_recovery,
             work_per_ligament_area_j_m2: work_j / ligament_m2,
         }
+    }
+}
+
+/// Where the fixtures' work after the peak went: the energy ledger at the end less the ledger
+/// at the peak row, each term over the ligament area (J/m²). The terms close as the ledger
+/// does, `work_in = fracture + viscous + damping + friction + stored_change`, to its balance
+/// error; `work_in` is the step-by-step twin of [`PostPeak::work_per_ligament_area_j_m2`],
+/// which reads the same work off the averaged history rows.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PostPeakEnergy {
+    /// Work of the fixtures on the specimen.
+    pub work_in_j_m2: f64,
+    /// Damage growth in bonds and the elastic energy of the bonds that broke.
+    pub fracture_j_m2: f64,
+    /// Burgers dashpots: the mastic's creep.
+    pub viscous_j_m2: f64,
+    /// Contact dashpots and local damping.
+    pub damping_j_m2: f64,
+    /// Coulomb sliding.
+    pub friction_j_m2: f64,
+    /// Strain and kinetic energy at the end less at the peak (negative when released).
+    pub stored_change_j_m2: f64,
+}
+
+impl PostPeakEnergy {
+    /// The split between the ledger `at_peak` and the ledger at the `end`, over `ligament_m2`.
+    pub fn between(at_peak: &EnergyReport, end: &EnergyReport, ligament_m2: f64) -> Self {
+        let per_area = |end: f64, peak: f64| (end - peak) / ligament_m2;
+        PostPeakEnergy {
+            work_in_j_m2: per_area(end.work_in_j, at_peak.work_in_j),
+            fracture_j_m2: per_area(end.fracture_j, at_peak.fracture_j),
+            viscous_j_m2: per_area(end.viscous_j, at_peak.viscous_j),
+            damping_j_m2: per_area(end.damping_j, at_peak.damping_j),
+            friction_j_m2: per_area(end.friction_j, at_peak.friction_j),
+            stored_change_j_m2: per_area(
+                end.strain_energy_j + end.kinetic_j,
+                at_peak.strain_energy_j + at_peak.kinetic_j,
+            ),
+        }
+    }
+
+    /// The dissipated terms and the stored change: what the work went into.
+    pub fn accounted_j_m2(&self) -> f64 {
+        self.fracture_j_m2
+            + self.viscous_j_m2
+            + self.damping_j_m2
+            + self.friction_j_m2
+            + self.stored_change_j_m2
     }
 }
 

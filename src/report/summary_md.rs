@@ -3,7 +3,7 @@
 use std::fmt::Write;
 
 use crate::model::measure::{HistoryRow, ResilientModulusReport, ScbReport, Summary};
-use crate::model::post_peak::{LABORATORY_LARGEST_CLIMB, LABORATORY_RATIO_65};
+use crate::model::post_peak::{PostPeakEnergy, LABORATORY_LARGEST_CLIMB, LABORATORY_RATIO_65};
 
 /// The files `report` wrote next to summary.md, listed at its end.
 pub struct ReportFiles<'a> {
@@ -327,6 +327,37 @@ fn pulses_md(md: &mut String, rm: &ResilientModulusReport) {
     }
 }
 
+/// Where the work after the peak went, term by term of the energy ledger.
+fn post_peak_energy_md(md: &mut String, e: &PostPeakEnergy) {
+    let share = |term: f64| {
+        if e.work_in_j_m2 > 0.0 {
+            format!("{term:.0} ({:.0} %)", 100.0 * term / e.work_in_j_m2)
+        } else {
+            format!("{term:.0}")
+        }
+    };
+    let _ = writeln!(
+        md,
+        "\nWhere that work went (energy ledger from the peak row to the end, J/m² of \
+         ligament):\n"
+    );
+    let _ = writeln!(
+        md,
+        "| work in | fracture | creep (Burgers dashpots) | damping | friction | stored energy change |"
+    );
+    let _ = writeln!(md, "|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(
+        md,
+        "| {:.0} | {} | {} | {} | {} | {} |",
+        e.work_in_j_m2,
+        share(e.fracture_j_m2),
+        share(e.viscous_j_m2),
+        share(e.damping_j_m2),
+        share(e.friction_j_m2),
+        share(e.stored_change_j_m2)
+    );
+}
+
 /// The post-peak and IDEAL-CT figures of a monotonic run.
 fn post_peak_md(md: &mut String, s: &Summary) {
     let pp = &s.post_peak;
@@ -351,6 +382,9 @@ fn post_peak_md(md: &mut String, s: &Summary) {
         100.0 * pp.largest_recovery,
         pp.work_per_ligament_area_j_m2
     );
+    if let Some(energy) = &s.post_peak_energy {
+        post_peak_energy_md(md, energy);
+    }
     let _ = writeln!(md, "\n## IDEAL-CT (ASTM D8225)\n");
     match &s.ideal_ct {
         Some(ct) => {

@@ -10,8 +10,9 @@ use serde::{Deserialize, Serialize};
 use super::rig::{StripRig, SummaryInputs};
 use crate::model::engine::Engine;
 use crate::model::loading::StripDrive;
-use crate::model::measure::{Peak, StopReason, StopRule, Summary};
+use crate::model::measure::{EnergyReport, Peak, StopReason, StopRule, Summary};
 use crate::model::params::ModelParams;
+use crate::model::post_peak::PostPeakEnergy;
 use crate::model::specimen::Specimen;
 use crate::model::team::Team;
 
@@ -25,6 +26,8 @@ pub struct ConstantRateTest {
     /// Travel (m) at which the next history row is due.
     next_record: f64,
     peak: Peak,
+    /// The energy ledger, strain and kinetic energy at the peak row (`None` before it).
+    energy_at_peak: Option<EnergyReport>,
     stop_rule: StopRule,
 }
 
@@ -41,6 +44,7 @@ impl ConstantRateTest {
             drive: StripDrive::new(params.loading.rate_m_per_s, params.loading.start_ramp_m),
             next_record: params.loading.record_every_m,
             peak: Peak::default(),
+            energy_at_peak: None,
             stop_rule: StopRule {
                 fraction: STOP_FRACTION,
                 min_peak_n: bond_strength,
@@ -79,6 +83,13 @@ impl ConstantRateTest {
             if self.stop_rule.update(&mut self.peak, &row) {
                 stop = Some(StopReason::PostPeak10Pct);
             }
+            if self.peak.step == row.step {
+                self.energy_at_peak = Some(EnergyReport::new(
+                    engine.ledger(),
+                    row.strain_energy_j,
+                    row.kinetic_j,
+                ));
+            }
         }
         if stop.is_none() && travel >= params.loading.max_travel_m {
             stop = Some(StopReason::MaxTravel);
@@ -90,7 +101,19 @@ impl ConstantRateTest {
         &self.peak
     }
 
+    /// The summary, with the split of the work after the peak over the ligament area D·t.
     pub fn summary(&self, run: SummaryInputs<'_>) -> Summary {
-        self.rig.summary(run, &self.peak)
+        let spec = &run.params.specimen;
+        let ligament_m2 = spec.diameter_m * spec.specimen_thickness_m();
+        let mut summary = self.rig.summary(run, &self.peak);
+        summary.post_peak_energy = self.post_peak_energy(&summary, ligament_m2);
+        summary
+    }
+
+    /// Where the work after the peak went, over `ligament_m2`: from the ledger at the peak row
+    /// to the ledger of `summary` (`None` before the peak).
+    pub fn post_peak_energy(&self, summary: &Summary, ligament_m2: f64) -> Option<PostPeakEnergy> {
+        self.energy_at_peak
+            .map(|at_peak| PostPeakEnergy::between(&at_peak, &summary.energy, ligament_m2))
     }
 }

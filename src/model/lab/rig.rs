@@ -323,6 +323,7 @@ impl StripRig {
             ),
             resilient_modulus: None,
             scb: None,
+            post_peak_energy: None,
         }
     }
 }

@@ -91,6 +91,9 @@ impl ScbTest {
         summary.its_kpa = 0.0;
         summary.ideal_ct = None;
         summary.post_peak = PostPeak::from_history(history, peak.step, ligament * spec.thickness_m);
+        summary.post_peak_energy = self
+            .loading
+            .post_peak_energy(&summary, ligament * spec.thickness_m);
         summary.crack = CrackFigures::along(
             engine.links(),
             engine.positions(),
