@@ -301,6 +301,20 @@ fn summary_md_states_the_its_and_the_broken_bonds() {
         )),
         "{md}"
     );
+    // Where the work after the peak went, as summary.json splits it.
+    let energy = run
+        .summary
+        .post_peak_energy
+        .expect("the smoke run passes its peak");
+    assert!(
+        md.contains(&format!(
+            "| {:.0} | {:.0} ({:.0} %) |",
+            energy.work_in_j_m2,
+            energy.fracture_j_m2,
+            100.0 * energy.fracture_j_m2 / energy.work_in_j_m2
+        )),
+        "{md}"
+    );
     let crack = &run.summary.crack;
     assert!(crack.broken_links > 0);
     assert!(

@@ -190,7 +190,12 @@ pub fn summary_md(summary: &Summary, history: &[HistoryRow], files: &ReportFiles
     );
 
     match (&s.resilient_modulus, &s.scb) {
-        (_, Some(scb)) => scb_md(&mut md, scb),
+        (_, Some(scb)) => {
+            scb_md(&mut md, scb);
+            if let Some(energy) = &s.post_peak_energy {
+                post_peak_energy_md(&mut md, energy, "the ligament times t");
+            }
+        }
         (Some(rm), None) => pulses_md(&mut md, rm),
         (None, None) => post_peak_md(&mut md, s),
     }
@@ -328,7 +333,7 @@ fn pulses_md(md: &mut String, rm: &ResilientModulusReport) {
 }
 
 /// Where the work after the peak went, term by term of the energy ledger.
-fn post_peak_energy_md(md: &mut String, e: &PostPeakEnergy) {
+fn post_peak_energy_md(md: &mut String, e: &PostPeakEnergy, ligament: &str) {
     let share = |term: f64| {
         if e.work_in_j_m2 > 0.0 {
             format!("{term:.0} ({:.0} %)", 100.0 * term / e.work_in_j_m2)
@@ -338,8 +343,8 @@ fn post_peak_energy_md(md: &mut String, e: &PostPeakEnergy) {
     };
     let _ = writeln!(
         md,
-        "\nWhere that work went (energy ledger from the peak row to the end, J/m² of \
-         ligament):\n"
+        "\nWhere the work after the peak went (energy ledger from the peak row to the end, J/m² \
+         of ligament, {ligament}):\n"
     );
     let _ = writeln!(
         md,
@@ -383,7 +388,7 @@ fn post_peak_md(md: &mut String, s: &Summary) {
         pp.work_per_ligament_area_j_m2
     );
     if let Some(energy) = &s.post_peak_energy {
-        post_peak_energy_md(md, energy);
+        post_peak_energy_md(md, energy, "D·t");
     }
     let _ = writeln!(md, "\n## IDEAL-CT (ASTM D8225)\n");
     match &s.ideal_ct {
