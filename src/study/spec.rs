@@ -294,18 +294,23 @@ impl Study {
 
     /// A number for an optional field that the config leaves out (its canonical text has no
     /// line for it, e.g. `specimen.lattice_angle_deg`): `Some` when the config accepts the
-    /// field set to 0 or to the entry's `low`, as a float or a whole number, `None` when it knows no such numeric field, and
-    /// the config's own refusal when it knows the field but not in this config (e.g.
-    /// `model.softening_drop_um` without two-branch softening).
+    /// field set to 0 or to the entry's `low`, as a float or a whole number, `None` when it
+    /// knows no such numeric field, and the config's own refusal when it knows the field but
+    /// not in this config (e.g. `model.softening_drop_um` without two-branch softening).
     fn optional_number(&self, path: &str, low: &Value) -> Result<Option<Value>, String> {
         let mut refusal = None;
         // A whole-number field (e.g. `specimen.slices`) takes neither 0.0 nor `low = 1.0`,
         // so each probe is also tried as an integer.
         let whole = match low {
-            Value::Float(x) if x.fract() == 0.0 && x.abs() < 1e15 => Value::Integer(*x as i64),
-            other => other.clone(),
+            Value::Float(x) if x.fract() == 0.0 && x.abs() < 1e15 => {
+                Some(Value::Integer(*x as i64))
+            }
+            _ => None,
         };
-        for probe in [Value::Float(0.0), Value::Integer(0), low.clone(), whole] {
+        for probe in [Value::Float(0.0), Value::Integer(0), low.clone()]
+            .into_iter()
+            .chain(whole)
+        {
             let mut table = self.base.clone();
             if set(&mut table, path, probe.clone()).is_err() {
                 continue;

@@ -103,11 +103,8 @@ impl ConstantRateTest {
 
     /// The summary, with the split of the work after the peak over the ligament area D·t.
     pub fn summary(&self, run: SummaryInputs<'_>) -> Summary {
-        let spec = &run.params.specimen;
-        let ligament_m2 = spec.diameter_m * spec.specimen_thickness_m();
-        let mut summary = self.rig.summary(run, &self.peak);
-        summary.post_peak_energy = self.post_peak_energy(&summary, ligament_m2);
-        summary
+        self.rig
+            .summary(run, &self.peak, self.energy_at_peak.as_ref())
     }
 
     /// Where the work after the peak went, over `ligament_m2`: from the ledger at the peak row

@@ -273,7 +273,7 @@ impl ResilientModulusTest {
     /// The summary: the rig's, with the modulus in place of the post-peak and IDEAL-CT
     /// figures, which a pulsed curve does not have.
     pub fn summary(&self, run: SummaryInputs<'_>) -> Summary {
-        let mut summary = self.rig.summary(run, &self.peak);
+        let mut summary = self.rig.summary(run, &self.peak, None);
         summary.post_peak = PostPeak::default();
         summary.ideal_ct = None;
         summary.resilient_modulus = Some(ResilientModulusReport {

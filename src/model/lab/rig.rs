@@ -14,7 +14,7 @@ use crate::model::measure::{
     StopReason, Summary,
 };
 use crate::model::params::ModelParams;
-use crate::model::post_peak::{CrackFigures, IdealCt, PostPeak};
+use crate::model::post_peak::{CrackFigures, IdealCt, PostPeak, PostPeakEnergy};
 use crate::model::specimen::{Specimen, SpecimenStats};
 use crate::model::team::Team;
 use crate::model::view::{Frame, Telemetry, TestFigures};
@@ -243,7 +243,14 @@ impl StripRig {
     /// The summary of the run so far, with `peak` the largest recorded load. The post-peak
     /// and IDEAL-CT figures read the history as one monotonic test's curve: a test that
     /// records another kind of curve replaces them.
-    pub fn summary(&self, run: SummaryInputs<'_>, peak: &Peak) -> Summary {
+    /// The summary of a run whose peak is `peak`; with `energy_at_peak`, the ledger at the
+    /// peak row, it splits the work after the peak over the ligament area D·t.
+    pub fn summary(
+        &self,
+        run: SummaryInputs<'_>,
+        peak: &Peak,
+        energy_at_peak: Option<&EnergyReport>,
+    ) -> Summary {
         let SummaryInputs {
             engine,
             params,
@@ -259,6 +266,12 @@ impl StripRig {
         let mass: f64 =
             engine.disc_masses()[..specimen_discs].iter().sum::<f64>() / params.numerics.mass_scale;
         let volume = stats.specimen_area_m2 * spec.specimen_thickness_m();
+        let ligament_m2 = spec.diameter_m * spec.specimen_thickness_m();
+        let energy = EnergyReport::new(
+            engine.ledger(),
+            engine.strain_energy(),
+            engine.kinetic_energy(),
+        );
         Summary {
             mixture: params.mixture.clone(),
             seed,
@@ -298,17 +311,9 @@ impl StripRig {
             test: params.test.kind(),
             config_hash: config_hash.to_string(),
             version: env!("CARGO_PKG_VERSION").to_string(),
-            energy: EnergyReport::new(
-                engine.ledger(),
-                engine.strain_energy(),
-                engine.kinetic_energy(),
-            ),
+            energy,
             quasi_static: QuasiStaticChecks::from_history(&self.history, peak),
-            post_peak: PostPeak::from_history(
-                &self.history,
-                peak.step,
-                spec.diameter_m * spec.specimen_thickness_m(),
-            ),
+            post_peak: PostPeak::from_history(&self.history, peak.step, ligament_m2),
             crack: CrackFigures::along(
                 engine.links(),
                 positions,
@@ -323,7 +328,8 @@ impl StripRig {
             ),
             resilient_modulus: None,
             scb: None,
-            post_peak_energy: None,
+            post_peak_energy: energy_at_peak
+                .map(|at_peak| PostPeakEnergy::between(at_peak, &energy, ligament_m2)),
         }
     }
 }
