@@ -9,9 +9,9 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::model::params::{
-    BondCompression, BurgersDamage, BurgersParams, ElasticParams, FractureParams, LoadingParams,
-    MasticSteelLaw, MixedMode, ModelParams, NumericsParams, ResilientModulusParams, ScbParams,
-    ShearStrength, Softening, SpecimenParams, StiffnessReading, TestParams,
+    BondCompression, BurgersDamage, BurgersParams, ElasticParams, FractureEnergy, FractureParams,
+    LoadingParams, MasticSteelLaw, MixedMode, ModelParams, NumericsParams, ResilientModulusParams,
+    ScbParams, ShearStrength, Softening, SpecimenParams, StiffnessReading, TestParams,
 };
 /// The lab tests a config can choose (`[test] kind`) and semi-circular bending's supports
 /// (`[test.scb] supports`), defined with the model's parameters.
@@ -362,6 +362,18 @@ impl SofteningShape {
     }
 }
 
+/// What an error about the bonds' energies adds when `model.fracture_energy` scales them.
+fn scaled_note(scale: f64) -> String {
+    if scale == 1.0 {
+        String::new()
+    } else {
+        format!(
+            " (model.fracture_energy = \"per_volume\" scales Gn, Gs and the drop by {scale} \
+             at this disc size)"
+        )
+    }
+}
+
 /// Two-branch softening's drop (µm) when `model.softening_drop_um` is not given.
 pub const DEFAULT_SOFTENING_DROP_UM: f64 = 16.0;
 /// Two-branch softening's residual when `model.softening_residual_fraction` is not given.
@@ -379,13 +391,19 @@ pub struct ModelOptions {
     #[serde(skip_serializing_if = "SofteningShape::is_linear")]
     pub softening: SofteningShape,
     /// Two-branch softening: the opening over which a bond's force drops from its strength to
-    /// the residual (µm); default 16.
+    /// the residual (µm); default 16. With `fracture_energy = "per_volume"`, the drop at the
+    /// paper's 1.5 mm discs, scaled with the disc size.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub softening_drop_um: Option<f64>,
     /// Two-branch softening: the force at the end of the drop as a fraction of the strength;
     /// default 0.3.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub softening_residual_fraction: Option<f64>,
+    /// What Table II's fracture energies stand for at other disc sizes than the paper's:
+    /// "per_area" (the default: a link dissipates `G A`) or "per_volume" (`G A · d / 1.5 mm`,
+    /// and the two-branch drop scaled with it; docs/model.md §3.1).
+    #[serde(skip_serializing_if = "FractureEnergy::is_per_area")]
+    pub fracture_energy: FractureEnergy,
     pub burgers_damage: BurgersDamage,
     pub shear_strength: ShearStrength,
     pub mastic_steel_contact: MasticSteelLaw,
@@ -426,6 +444,7 @@ impl Default for ModelOptions {
             softening: SofteningShape::Linear,
             softening_drop_um: None,
             softening_residual_fraction: None,
+            fracture_energy: FractureEnergy::PerArea,
             burgers_damage: BurgersDamage::Softens,
             shear_strength: ShearStrength::MohrCoulomb,
             mastic_steel_contact: MasticSteelLaw::Hertz,
@@ -816,27 +835,33 @@ impl Config {
             ),
         };
         let ks = kn * f.ks0_kpa_per_mm / f.kn0_kpa_per_mm;
-        if 2.0 * f.gn_kpa_mm / f.sn_max_kpa <= f.sn_max_kpa / kn {
+        // The energies the bonds get: Table II's, or with `fracture_energy = "per_volume"`
+        // Table II's times d / 1.5 mm.
+        let scale = self.model.fracture_energy.scale(s.disc_diameter_mm * MM);
+        let (gn, gs) = (f.gn_kpa_mm * scale, f.gs_kpa_mm * scale);
+        if 2.0 * gn / f.sn_max_kpa <= f.sn_max_kpa / kn {
             return Err(invalid(
                 "fracture.gn_kpa_mm",
                 format!(
                     "too small: the bilinear law needs the normal bond stiffness, {kn_name} = \
-                     {kn} kPa/mm, above Snmax^2 / (2 Gn) = {} kPa/mm",
-                    f.sn_max_kpa * f.sn_max_kpa / (2.0 * f.gn_kpa_mm)
+                     {kn} kPa/mm, above Snmax^2 / (2 Gn) = {} kPa/mm{}",
+                    f.sn_max_kpa * f.sn_max_kpa / (2.0 * gn),
+                    scaled_note(scale)
                 ),
             ));
         }
-        if 2.0 * f.gs_kpa_mm / f.ss_max_kpa <= f.ss_max_kpa / ks {
+        if 2.0 * gs / f.ss_max_kpa <= f.ss_max_kpa / ks {
             return Err(invalid(
                 "fracture.gs_kpa_mm",
                 format!(
                     "too small: the bilinear law needs the shear bond stiffness, {kn_name} x \
-                     Ks0/Kn0 = {ks} kPa/mm, above Ssmax^2 / (2 Gs) = {} kPa/mm",
-                    f.ss_max_kpa * f.ss_max_kpa / (2.0 * f.gs_kpa_mm)
+                     Ks0/Kn0 = {ks} kPa/mm, above Ssmax^2 / (2 Gs) = {} kPa/mm{}",
+                    f.ss_max_kpa * f.ss_max_kpa / (2.0 * gs),
+                    scaled_note(scale)
                 ),
             ));
         }
-        self.validate_softening((kn, ks), path)?;
+        self.validate_softening((kn, ks), scale, path)?;
         for (name, solid) in [("aggregate", &self.aggregate), ("steel", &self.steel)] {
             positive(
                 &format!("{name}.youngs_modulus_gpa"),
@@ -908,8 +933,14 @@ impl Config {
 
     /// The two-branch numbers: given only with `softening = "two_branch"`, a residual in (0, 1),
     /// and a drop that leaves the tail some energy in both modes, `(1 + ρ) w₁ < 2G/S − S/K`
-    /// with `K` the softest bond stiffness `(kn, ks)` (kPa/mm).
-    fn validate_softening(&self, (kn, ks): (f64, f64), path: &Path) -> Result<(), ConfigError> {
+    /// with `K` the softest bond stiffness `(kn, ks)` (kPa/mm), and `w₁`, `G` times the
+    /// fracture-energy `scale`.
+    fn validate_softening(
+        &self,
+        (kn, ks): (f64, f64),
+        scale: f64,
+        path: &Path,
+    ) -> Result<(), ConfigError> {
         let invalid = |field: &str, problem: String| ConfigError::Invalid {
             path: path.to_path_buf(),
             field: format!("model.{field}"),
@@ -955,14 +986,16 @@ impl Config {
             ("Gs", f.ss_max_kpa, f.gs_kpa_mm, ks),
         ] {
             let widest_um =
-                (2.0 * energy / strength - strength / stiffness) / (1.0 + residual) * 1e3;
+                (2.0 * energy * scale / strength - strength / stiffness) / (1.0 + residual) * 1e3
+                    / scale;
             if drop_um >= widest_um {
                 return Err(invalid(
                     "softening_drop_um",
                     format!(
                         "{drop_um} µm is too wide: with residual {residual} a drop that wide \
                          would hold more than the fracture energy {mode} allows; it must be \
-                         below {widest_um:.1} µm"
+                         below {widest_um:.1} µm{}",
+                        scaled_note(scale)
                     ),
                 ));
             }
@@ -1175,6 +1208,7 @@ impl Config {
                 mixed_mode: self.model.mixed_mode,
                 bond_compression: self.model.bond_compression,
                 softening: self.model.softening_params(),
+                fracture_energy: self.model.fracture_energy,
                 burgers_damage: self.model.burgers_damage,
                 shear_strength: self.model.shear_strength,
                 mastic_steel_law: self.model.mastic_steel_contact,

@@ -5,7 +5,7 @@ mod common;
 use std::path::Path;
 
 use itsdem::config::Config;
-use itsdem::model::params::Softening;
+use itsdem::model::params::{FractureEnergy, Softening};
 
 fn smoke_text() -> String {
     std::fs::read_to_string(common::repo_path("configs/smoke.toml")).unwrap()
@@ -175,6 +175,47 @@ fn the_bilinear_check_uses_the_stiffness_that_will_run() {
     let e = error_of(&literal);
     assert!(
         e.contains("fracture.gn_kpa_mm") && e.contains("Kn0 = 4000"),
+        "{e}"
+    );
+}
+
+#[test]
+fn the_fracture_energy_reading_is_checked_at_the_energies_it_gives() {
+    let per_volume = |text: &str| {
+        replace_line(
+            text,
+            "stiffness_reading",
+            "stiffness_reading = \"literal\"\nfracture_energy = \"per_volume\"",
+        )
+    };
+    let plain = Config::from_toml(&smoke_text(), Path::new("smoke.toml")).unwrap();
+    assert_eq!(
+        plain.to_params().numerics.fracture_energy,
+        FractureEnergy::PerArea
+    );
+    assert!(!plain.to_toml().contains("fracture_energy"));
+    // At the paper's 1.5 mm discs the reading changes nothing but the hash, even with Kn0.
+    let scaled = Config::from_toml(&per_volume(&smoke_text()), Path::new("v.toml")).unwrap();
+    assert_eq!(
+        scaled.to_params().numerics.fracture_energy,
+        FractureEnergy::PerVolume
+    );
+    assert_ne!(scaled.hash(), plain.hash());
+    // At 0.75 mm Gn becomes 220 kPa·mm, below what Kn0 = 4000 kPa/mm allows (5818).
+    let fine = replace_line(&smoke_text(), "disc_diameter_mm", "disc_diameter_mm = 0.75");
+    Config::from_toml(&fine, Path::new("fine.toml")).expect("sound per unit area");
+    let e = error_of(&per_volume(&fine));
+    assert!(
+        e.contains("fracture.gn_kpa_mm") && e.contains("per_volume") && e.contains("0.5"),
+        "{e}"
+    );
+    let e = error_of(&replace_line(
+        &smoke_text(),
+        "stiffness_reading",
+        "stiffness_reading = \"modulus\"\nfracture_energy = \"per_disc\"",
+    ));
+    assert!(
+        e.contains("fracture_energy") && e.contains("per_volume"),
         "{e}"
     );
 }

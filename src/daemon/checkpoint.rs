@@ -24,7 +24,8 @@
 //! format 2). Format 4: the bond laws hold the shape of their softening (0.7.0 wrote
 //! format 3). Format 5: the specimen's parameters hold the lattice's disorder and
 //! each link its rest opening (0.8.1 wrote format 4). Format 6: a monotonic test holds the
-//! energy ledger at its peak.
+//! energy ledger at its peak. Format 7: the model parameters hold what Table II's fracture
+//! energies stand for at other disc sizes (`model.fracture_energy`).
 
 use std::path::{Path, PathBuf};
 
@@ -32,7 +33,7 @@ use crate::model::Simulation;
 use crate::output;
 
 pub const MAGIC: [u8; 8] = *b"ITSDEMCK";
-pub const FORMAT_VERSION: u32 = 6;
+pub const FORMAT_VERSION: u32 = 7;
 /// Checkpoints kept per run.
 pub const KEEP: usize = 3;
 const PREFIX: &str = "checkpoint-";

@@ -158,6 +158,58 @@ pub enum Softening {
     },
 }
 
+impl Softening {
+    /// The same shape with its openings multiplied by `factor`.
+    pub fn scaled(self, factor: f64) -> Self {
+        match self {
+            Softening::Linear => Softening::Linear,
+            Softening::TwoBranch {
+                drop_opening_m,
+                residual,
+            } => Softening::TwoBranch {
+                drop_opening_m: drop_opening_m * factor,
+                residual,
+            },
+        }
+    }
+}
+
+/// The diameter of the paper's discs (m), to which Table II's bond parameters belong.
+pub const PAPER_DISC_DIAMETER_M: f64 = 1.5e-3;
+
+/// What Table II's fracture energies `Gn`, `Gs` (and a two-branch drop) stand for when the
+/// discs are not the paper's 1.5 mm (docs/model.md §3.1 and §11.9).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FractureEnergy {
+    /// Energy per unit area of the crack a link stands for: a link of area `A` dissipates
+    /// `G A` whatever its length, and its softening openings (the drop `w₁`, the final
+    /// `δ_c`) are openings in metres. A crack one link wide dissipates `G` per unit area at
+    /// any disc size (the crack-band reading).
+    #[default]
+    PerArea,
+    /// Energy per unit volume of the mastic: the paper's `G` over its 1.5 mm connector, so a
+    /// link of disc size `d` dissipates `G A · d / 1.5 mm` and its softening openings scale
+    /// with `d` as its onset opening does. Each link then follows the same stress–strain law
+    /// at any disc size, and damage spread over a band dissipates the same per unit volume.
+    PerVolume,
+}
+
+impl FractureEnergy {
+    /// The factor on Table II's fracture energies and softening openings at disc size
+    /// `disc_diameter_m` (m).
+    pub fn scale(self, disc_diameter_m: f64) -> f64 {
+        match self {
+            FractureEnergy::PerArea => 1.0,
+            FractureEnergy::PerVolume => disc_diameter_m / PAPER_DISC_DIAMETER_M,
+        }
+    }
+
+    pub fn is_per_area(&self) -> bool {
+        *self == FractureEnergy::PerArea
+    }
+}
+
 /// Whether a link's Burgers element loses its section with the bond's damage.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -274,6 +326,7 @@ pub struct NumericsParams {
     pub mixed_mode: MixedMode,
     pub bond_compression: BondCompression,
     pub softening: Softening,
+    pub fracture_energy: FractureEnergy,
     pub burgers_damage: BurgersDamage,
     pub shear_strength: ShearStrength,
     pub mastic_steel_law: MasticSteelLaw,

@@ -53,6 +53,7 @@ pub(super) fn build_laws(
     let d = spec.disc_diameter_m;
     let t = spec.thickness_m;
     let area = num.bond_area_factor * d * t;
+    let energy_scale = num.fracture_energy.scale(d);
     let shear_ratio = f.ks0_pa_per_m / f.kn0_pa_per_m;
     let mass_of = |m: Material| {
         materials
@@ -80,10 +81,13 @@ pub(super) fn build_laws(
         let bond = CohesiveLaw::new(
             (k_n, k_s),
             (f.sn_max_pa * area, f.ss_max_pa * area),
-            (f.gn_j_per_m2 * area, f.gs_j_per_m2 * area),
+            (
+                f.gn_j_per_m2 * area * energy_scale,
+                f.gs_j_per_m2 * area * energy_scale,
+            ),
             num.mixed_mode,
             num.bond_compression,
-            num.softening,
+            num.softening.scaled(energy_scale),
         );
         let bond = match num.shear_strength {
             ShearStrength::MohrCoulomb => bond.with_compression_friction(num.friction),
@@ -225,4 +229,96 @@ pub(super) fn stable_time_step(
         dt = dt.min((disc_mass[i] / k).sqrt());
     }
     params.numerics.time_step_safety * dt
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Config, SofteningShape};
+    use crate::model::contact::cohesive::BondDamage;
+    use crate::model::params::FractureEnergy;
+
+    /// The mastic–mastic link law of smoke.toml with two-branch softening, at disc size
+    /// `d_mm` and with `reading` of the fracture energies.
+    fn mastic_link(d_mm: f64, reading: FractureEnergy) -> (LinkLaw, f64) {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml");
+        let mut config = Config::load(&path).unwrap();
+        config.specimen.disc_diameter_mm = d_mm;
+        config.model.softening = SofteningShape::TwoBranch;
+        config.model.fracture_energy = reading;
+        let params = config.to_params();
+        let d = params.specimen.disc_diameter_m;
+        let laws = build_laws(&params, 0.5 * d, &[1e-6], &[Material::Mastic], 1e-7);
+        let area = params.numerics.bond_area_factor * d * params.specimen.thickness_m;
+        (laws.link[LinkKind::MasticMastic as usize], area)
+    }
+
+    /// Pulls the bond in pure tension to `openings` (m), one after the other: the stress
+    /// (force over the bond area, Pa) at each, and the energy dissipated on the way (J).
+    fn pull(law: &LinkLaw, area: f64, openings: impl Iterator<Item = f64>) -> (Vec<f64>, f64) {
+        let mut state = BondDamage::default();
+        let mut dissipated = 0.0;
+        let stresses = openings
+            .map(|u| {
+                let forces = law.bond.evaluate(&mut state, u, 0.0);
+                dissipated += forces.dissipated;
+                forces.normal / area
+            })
+            .collect();
+        (stresses, dissipated)
+    }
+
+    #[test]
+    fn per_volume_fracture_energy_gives_one_stress_strain_law_at_every_disc_size() {
+        let steps = 40_000;
+        // Strains up to 150 %, past the final opening (1.76 mm on a 1.5 mm connector).
+        let strains = || (1..=steps).map(|k| 1.5 * k as f64 / steps as f64);
+        let curves: Vec<_> = [1.5, 0.75]
+            .iter()
+            .map(|&d_mm| {
+                let (law, area) = mastic_link(d_mm, FractureEnergy::PerVolume);
+                let d = d_mm * 1e-3;
+                let (stress, dissipated) = pull(&law, area, strains().map(|e| e * d));
+                (stress, dissipated / (area * d))
+            })
+            .collect();
+        let strength = curves[0].0.iter().cloned().fold(0.0, f64::max);
+        for (a, b) in curves[0].0.iter().zip(&curves[1].0) {
+            assert!((a - b).abs() <= 1e-9 * strength, "{a} against {b} Pa");
+        }
+        // The energy per unit volume of mastic is the same, and it is the paper's G over its
+        // 1.5 mm connector.
+        let expected = 440.0 / 1.5e-3;
+        for (_, per_volume) in &curves {
+            assert!(
+                (per_volume - expected).abs() < 2e-3 * expected,
+                "{per_volume} J/m³ against {expected}"
+            );
+        }
+    }
+
+    #[test]
+    fn per_area_fracture_energy_gives_one_stress_opening_tail_and_g_per_area() {
+        // Openings from 20 µm (past both sizes' drop) to 2 mm (past the final opening).
+        let steps = 40_000;
+        let openings = || (1..=steps).map(|k| 2e-3 * k as f64 / steps as f64);
+        let mut tails = Vec::new();
+        for d_mm in [1.5, 0.75] {
+            let (law, area) = mastic_link(d_mm, FractureEnergy::PerArea);
+            let (stress, dissipated) = pull(&law, area, openings());
+            let per_area = dissipated / area;
+            assert!(
+                (per_area - 440.0).abs() < 1.0,
+                "{per_area} J/m² at {d_mm} mm"
+            );
+            tails.push(stress);
+        }
+        // The tails differ only by the onset opening, which scales with d: a few µm in a
+        // tail 1.7 mm long.
+        let strength = 1.6e6;
+        let from = steps / 50;
+        for (a, b) in tails[0][from..].iter().zip(&tails[1][from..]) {
+            assert!((a - b).abs() <= 3e-3 * strength, "{a} against {b} Pa");
+        }
+    }
 }
