@@ -1,10 +1,11 @@
 //! Fracture as a property of the material: the peak does not move with the disc size, a crack
-//! that has run carries no tension across it, and the post-peak figures of a run agree with
-//! its own history.
+//! that has run carries no tension across it, and the post-peak and crack figures of a run
+//! agree with its own history and final state.
 
 mod common;
 
 use itsdem::config::Config;
+use itsdem::model::links::BondStatus;
 use itsdem::model::measure::average_stress;
 use itsdem::model::post_peak::PostPeak;
 use itsdem::model::Simulation;
@@ -102,6 +103,46 @@ fn summary_post_peak_figures_are_those_of_the_run_history() {
         * 1e-3
         / (spec.diameter_m * spec.thickness_m);
     assert!(again.work_per_ligament_area_j_m2 > 0.0 && again.work_per_ligament_area_j_m2 <= bound);
+}
+
+/// The damage figures of the summary, counted a second way: from the final frame's bond
+/// states and the geometry's bonds, in single precision, as a picture would show them.
+#[test]
+fn the_damage_band_of_the_summary_is_the_one_the_final_frame_shows() {
+    let sim = run_to_end(&common::smoke_config(), 2);
+    let crack = sim.summary(0.0, "").crack;
+    let frame = sim.frame();
+    let bonds = sim.geometry().bonds;
+    let mut softened = 0;
+    let mut off_line = Vec::new();
+    for (k, &(i, j)) in bonds.iter().enumerate() {
+        let broken = frame.bond_status[k] != BondStatus::Intact;
+        let damage = frame.bond_damage[k];
+        softened += u32::from(!broken && damage > 0.0);
+        if broken || damage >= 0.5 {
+            let x = 0.5 * (frame.positions[i as usize][0] + frame.positions[j as usize][0]);
+            off_line.push(f64::from(x.abs()));
+        }
+    }
+    assert_eq!(crack.softened_links, softened);
+    assert!(softened > 0 && !off_line.is_empty());
+    off_line.sort_by(f64::total_cmp);
+    let within = |width_mm: f64| {
+        off_line.iter().filter(|&&x| 2e3 * x <= width_mm).count() as f64 / off_line.len() as f64
+    };
+    // The band holds 90 % of them, and a band a hundredth of a millimetre narrower does not.
+    let width = crack.damage_band_width_mm;
+    assert!(
+        within(width + 1e-3) >= 0.9,
+        "{width} mm holds {}",
+        within(width)
+    );
+    assert!(
+        within(width - 1e-2) < 0.9,
+        "{width} mm is not the narrowest"
+    );
+    // The smoke specimen is 30 mm wide: the band lies within it.
+    assert!(width > 0.0 && width <= 30.0, "{width} mm");
 }
 
 #[test]

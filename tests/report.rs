@@ -329,6 +329,14 @@ fn summary_md_states_the_its_and_the_broken_bonds() {
         md.contains(&format!("{} of 10", crack.tenths_crossed)),
         "{md}"
     );
+    assert!(
+        md.contains(&format!(
+            "- {} intact links softened; 90 % of the links broken or softened to half their \
+             stiffness lie in a band {:.1} mm wide",
+            crack.softened_links, crack.damage_band_width_mm
+        )),
+        "{md}"
+    );
     let ct = run.summary.ideal_ct.expect("the smoke run passes 65 %");
     assert!(md.contains(&format!("| {:.1} |", ct.ct_index)), "{md}");
     // The smoke specimen snaps (65 % of the peak within 1.1 times its travel): its CT index

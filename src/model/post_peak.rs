@@ -328,6 +328,16 @@ pub struct CrackFigures {
     /// Share of the broken links whose midpoint lies within a quarter of its length of the
     /// loaded diameter (`D/4`), or of the ligament.
     pub share_within_quarter_diameter: f64,
+    /// Intact links whose bond has softened (damage above 0) without breaking (0 in
+    /// summaries written before this figure was).
+    #[serde(default)]
+    pub softened_links: u32,
+    /// Width (mm) of the band about the loaded line that holds 90 % of the links broken or
+    /// softened to half their stiffness (damage ≥ 0.5): twice the distance from the line
+    /// within which they lie. A crack gives a few disc diameters; damage spread through the
+    /// specimen a large part of its diameter (docs/model.md §11.9). 0 without such links.
+    #[serde(default)]
+    pub damage_band_width_mm: f64,
 }
 
 impl CrackFigures {
@@ -342,10 +352,21 @@ impl CrackFigures {
         let quarter = 0.25 * length;
         let mut figures = CrackFigures::default();
         let mut near = 0u32;
-        for link in links.iter().filter(|l| l.status != BondStatus::Intact) {
-            figures.broken_links += 1;
+        let mut damaged_off_line = Vec::new();
+        for link in links {
             let mid = 0.5 * (positions[link.i as usize] + positions[link.j as usize]) - centre;
-            if axis.perp_dot(mid).abs() > quarter {
+            let off_line = axis.perp_dot(mid).abs();
+            if link.status == BondStatus::Intact {
+                let damage = link.damage.damage();
+                figures.softened_links += u32::from(damage > 0.0);
+                if damage >= 0.5 {
+                    damaged_off_line.push(off_line);
+                }
+                continue;
+            }
+            damaged_off_line.push(off_line);
+            figures.broken_links += 1;
+            if off_line > quarter {
                 continue;
             }
             near += 1;
@@ -358,6 +379,12 @@ impl CrackFigures {
         if figures.broken_links > 0 {
             figures.share_within_quarter_diameter =
                 f64::from(near) / f64::from(figures.broken_links);
+        }
+        if !damaged_off_line.is_empty() {
+            let ninetieth = (0.9 * damaged_off_line.len() as f64).ceil() as usize - 1;
+            let (_, distance, _) =
+                damaged_off_line.select_nth_unstable_by(ninetieth, f64::total_cmp);
+            figures.damage_band_width_mm = 2.0 * *distance * 1e3;
         }
         figures
     }

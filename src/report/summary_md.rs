@@ -228,6 +228,14 @@ pub fn summary_md(summary: &Summary, history: &[HistoryRow], files: &ReportFiles
         100.0 * c.share_within_quarter_diameter,
         line.0
     );
+    if c.damage_band_width_mm > 0.0 {
+        let _ = writeln!(
+            md,
+            "- {} intact links softened; 90 % of the links broken or softened to half their \
+             stiffness lie in a band {:.1} mm wide about {}",
+            c.softened_links, c.damage_band_width_mm, line.1
+        );
+    }
     let _ = writeln!(
         md,
         "- tenths of {} crossed, {}: {} of 10 (`{}`){}",

@@ -269,6 +269,18 @@ mod tests {
     }
 
     #[test]
+    fn at_the_papers_disc_size_both_readings_are_one_law() {
+        assert_eq!(
+            mastic_link(1.5, FractureEnergy::PerArea),
+            mastic_link(1.5, FractureEnergy::PerVolume)
+        );
+        assert_ne!(
+            mastic_link(0.75, FractureEnergy::PerArea),
+            mastic_link(0.75, FractureEnergy::PerVolume)
+        );
+    }
+
+    #[test]
     fn per_volume_fracture_energy_gives_one_stress_strain_law_at_every_disc_size() {
         let steps = 40_000;
         // Strains up to 150 %, past the final opening (1.76 mm on a 1.5 mm connector).
