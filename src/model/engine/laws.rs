@@ -311,7 +311,8 @@ mod tests {
 
     #[test]
     fn per_area_fracture_energy_gives_one_stress_opening_tail_and_g_per_area() {
-        // Openings from 20 µm (past both sizes' drop) to 2 mm (past the final opening).
+        // Openings up to 2 mm (past the final opening); the tails are compared from 40 µm,
+        // past both sizes' drop.
         let steps = 40_000;
         let openings = || (1..=steps).map(|k| 2e-3 * k as f64 / steps as f64);
         let mut tails = Vec::new();
