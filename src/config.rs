@@ -404,6 +404,11 @@ pub struct ModelOptions {
     /// and the two-branch drop scaled with it; docs/model.md §3.1).
     #[serde(skip_serializing_if = "FractureEnergy::is_per_area")]
     pub fracture_energy: FractureEnergy,
+    /// Radius of the nonlocal damage driver (mm): each bond's damage follows the weighted
+    /// mean of the drivers of the bonds within this distance (docs/model.md §3.1); absent or
+    /// 0, each bond's own. Needs `mixed_mode = "coupled"`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub damage_radius_mm: Option<f64>,
     pub burgers_damage: BurgersDamage,
     pub shear_strength: ShearStrength,
     pub mastic_steel_contact: MasticSteelLaw,
@@ -445,6 +450,7 @@ impl Default for ModelOptions {
             softening_drop_um: None,
             softening_residual_fraction: None,
             fracture_energy: FractureEnergy::PerArea,
+            damage_radius_mm: None,
             burgers_damage: BurgersDamage::Softens,
             shear_strength: ShearStrength::MohrCoulomb,
             mastic_steel_contact: MasticSteelLaw::Hertz,
@@ -862,6 +868,26 @@ impl Config {
             ));
         }
         self.validate_softening((kn, ks), scale, path)?;
+        if let Some(radius) = self.model.damage_radius_mm {
+            let largest = s.diameter_mm / 8.0;
+            if !(0.0..=largest).contains(&radius) {
+                return Err(invalid(
+                    "model.damage_radius_mm",
+                    format!(
+                        "must be in [0, {largest}] mm (an eighth of the specimen's diameter), \
+                         got {radius}"
+                    ),
+                ));
+            }
+            if radius > 0.0 && self.model.mixed_mode != MixedMode::Coupled {
+                return Err(invalid(
+                    "model.damage_radius_mm",
+                    "needs model.mixed_mode = \"coupled\": the nonlocal driver is the coupled \
+                     law's one"
+                        .to_string(),
+                ));
+            }
+        }
         for (name, solid) in [("aggregate", &self.aggregate), ("steel", &self.steel)] {
             positive(
                 &format!("{name}.youngs_modulus_gpa"),
@@ -1209,6 +1235,7 @@ impl Config {
                 bond_compression: self.model.bond_compression,
                 softening: self.model.softening_params(),
                 fracture_energy: self.model.fracture_energy,
+                damage_radius_m: self.model.damage_radius_mm.unwrap_or(0.0) * MM,
                 burgers_damage: self.model.burgers_damage,
                 shear_strength: self.model.shear_strength,
                 mastic_steel_law: self.model.mastic_steel_contact,

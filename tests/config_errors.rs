@@ -221,6 +221,47 @@ fn the_fracture_energy_reading_is_checked_at_the_energies_it_gives() {
 }
 
 #[test]
+fn the_damage_radius_is_checked_against_the_specimen_and_the_mixed_mode() {
+    let with = |line: &str| replace_line(&smoke_text(), "mixed_mode", line);
+    let plain = Config::from_toml(&smoke_text(), Path::new("smoke.toml")).unwrap();
+    assert_eq!(plain.to_params().numerics.damage_radius_m, 0.0);
+    assert!(!plain.to_toml().contains("damage_radius_mm"));
+    let nonlocal = Config::from_toml(
+        &with("mixed_mode = \"coupled\"\ndamage_radius_mm = 1.5"),
+        Path::new("n.toml"),
+    )
+    .unwrap();
+    assert_eq!(nonlocal.to_params().numerics.damage_radius_m, 1.5e-3);
+    assert!(nonlocal.to_toml().contains("damage_radius_mm = 1.5"));
+    assert_ne!(nonlocal.hash(), plain.hash());
+    for (line, names) in [
+        (
+            "mixed_mode = \"coupled\"\ndamage_radius_mm = -1.0",
+            &["[0, 3.75]", "-1"][..],
+        ),
+        (
+            "mixed_mode = \"coupled\"\ndamage_radius_mm = 4.0",
+            &["[0, 3.75]", "an eighth"],
+        ),
+        (
+            "mixed_mode = \"independent\"\ndamage_radius_mm = 1.5",
+            &["coupled"],
+        ),
+    ] {
+        let e = error_of(&with(line));
+        assert!(e.contains("model.damage_radius_mm"), "{e}");
+        for name in names {
+            assert!(e.contains(name), "{name} not in {e}");
+        }
+    }
+    Config::from_toml(
+        &with("mixed_mode = \"independent\"\ndamage_radius_mm = 0.0"),
+        Path::new("zero.toml"),
+    )
+    .expect("a radius of 0 is the local driver, whatever the mode");
+}
+
+#[test]
 fn control_characters_of_a_config_line_are_escaped_in_the_error() {
     let text = replace_line(&smoke_text(), "mixture", "mixture = \"A\u{1b}[2J\u{7}B\" x");
     let e = error_of(&text);

@@ -3,10 +3,18 @@
 
 mod common;
 
+use itsdem::config::Config;
 use itsdem::model::Simulation;
 
-fn run_with_threads(threads: usize, steps: u64) -> Simulation {
-    let params = common::smoke_config().to_params();
+/// The smoke config with each bond's damage driven by the mean over 3 mm about it.
+fn nonlocal_smoke() -> Config {
+    let mut c = common::smoke_config();
+    c.model.damage_radius_mm = Some(3.0);
+    c
+}
+
+fn run_with_threads(config: &Config, threads: usize, steps: u64) -> Simulation {
+    let params = config.to_params();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -20,8 +28,14 @@ fn run_with_threads(threads: usize, steps: u64) -> Simulation {
 
 #[test]
 fn one_and_two_threads_give_identical_runs_to_the_end() {
-    let a = run_with_threads(1, u64::MAX);
-    let b = run_with_threads(2, u64::MAX);
+    for config in [common::smoke_config(), nonlocal_smoke()] {
+        same_run_on_one_and_two_threads(&config);
+    }
+}
+
+fn same_run_on_one_and_two_threads(config: &Config) {
+    let a = run_with_threads(config, 1, u64::MAX);
+    let b = run_with_threads(config, 2, u64::MAX);
     assert!(a.is_finished());
     let history = |s: &Simulation| itsdem::output::history_csv(s.history()).unwrap();
     assert_eq!(history(&a), history(&b));
@@ -31,9 +45,15 @@ fn one_and_two_threads_give_identical_runs_to_the_end() {
 
 #[test]
 fn snapshot_restore_step_matches_the_uninterrupted_run() {
-    let params = common::smoke_config().to_params();
+    restored_run_matches(&common::smoke_config(), 30_000);
+    // The nonlocal run is restored as its bonds soften, just before the peak.
+    restored_run_matches(&nonlocal_smoke(), 50_000);
+}
+
+fn restored_run_matches(config: &Config, snapshot_at: u64) {
+    let params = config.to_params();
     let mut straight = Simulation::new(&params, 5).unwrap();
-    straight.advance(30_000);
+    straight.advance(snapshot_at);
     let bytes = bincode::serde::encode_to_vec(&straight, bincode::config::standard()).unwrap();
     let (mut restored, _): (Simulation, usize) =
         bincode::serde::decode_from_slice(&bytes, bincode::config::standard()).unwrap();

@@ -33,7 +33,7 @@ use crate::model::Simulation;
 use crate::output;
 
 pub const MAGIC: [u8; 8] = *b"ITSDEMCK";
-pub const FORMAT_VERSION: u32 = 7;
+pub const FORMAT_VERSION: u32 = 8;
 /// Checkpoints kept per run.
 pub const KEEP: usize = 3;
 const PREFIX: &str = "checkpoint-";

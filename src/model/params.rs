@@ -327,6 +327,8 @@ pub struct NumericsParams {
     pub bond_compression: BondCompression,
     pub softening: Softening,
     pub fracture_energy: FractureEnergy,
+    /// Radius of the nonlocal damage driver (m); 0 for each bond's own driver.
+    pub damage_radius_m: f64,
     pub burgers_damage: BurgersDamage,
     pub shear_strength: ShearStrength,
     pub mastic_steel_law: MasticSteelLaw,

@@ -19,6 +19,10 @@
 //! `D` multiplies both forces. In pure modes this is exactly the single-mode law.
 //! [`MixedMode::Independent`] keeps a damage per mode and breaks the bond when either is 1.
 //!
+//! Nonlocal driver (optional, [`CohesiveLaw::with_nonlocal_driver`]): the coupled law's `λ` is
+//! replaced by `λ̄`, the weighted mean of the drivers of the bonds about this one (see
+//! `model::engine::nonlocal`); the mix of `λ_c` still comes from the bond's own openings.
+//!
 //! Pressure-dependent shear strength (optional, [`CohesiveLaw::with_compression_friction`]):
 //! under a compressive force `F_c` on the link (`k_n ⟨−δ_n⟩` when the bond carries the
 //! compression, the Burgers element's force when it does) the shear onset and final slips grow by
@@ -59,6 +63,9 @@ pub struct CohesiveLaw {
     /// linear softening).
     drop_n: f64,
     drop_s: f64,
+    /// Whether the coupled driver is [`BondDamage::driver`], set each step by the nonlocal
+    /// driver (`model.damage_radius_mm`), instead of the bond's own `λ`.
+    nonlocal: bool,
 }
 
 /// Damage history of one bond.
@@ -70,6 +77,10 @@ pub struct BondDamage {
     pub kappa_s: f64,
     pub damage_n: f64,
     pub damage_s: f64,
+    /// The nonlocal driver `λ̄` the step reads when the law is nonlocal (0 otherwise); set
+    /// from the other links before each step, so a snapshot leaves it out.
+    #[serde(skip)]
+    pub driver: f64,
 }
 
 impl BondDamage {
@@ -145,7 +156,32 @@ impl CohesiveLaw {
             ratio_cs: dsc / ds0,
             drop_n: drop_n / dn0,
             drop_s: drop_s / ds0,
+            nonlocal: false,
         }
+    }
+
+    /// The same law with its coupled damage driven by [`BondDamage::driver`], the nonlocal
+    /// mean of the drivers about the bond, instead of its own.
+    pub fn with_nonlocal_driver(mut self) -> Self {
+        self.nonlocal = true;
+        self
+    }
+
+    /// The openings in units of their onsets, `(a_n, a_s) = (⟨δ_n⟩/δ_n0, |δ_s|/δ_s0')`, the
+    /// shear onset `δ_s0'` grown by the confinement `pressed` (m).
+    #[inline]
+    fn onset_ratios(&self, dn: f64, ds: f64, pressed: f64) -> (f64, f64) {
+        let confinement = 1.0 + self.shear_confinement * pressed;
+        (
+            dn.max(0.0) * self.inv_dn0,
+            ds.abs() * self.inv_ds0 / confinement,
+        )
+    }
+
+    /// The bond's own coupled driver `λ = √(a_n² + a_s²)` at these openings (m).
+    pub fn coupled_driver(&self, dn: f64, ds: f64, pressed: f64) -> f64 {
+        let (a_n, a_s) = self.onset_ratios(dn, ds, pressed);
+        (a_n * a_n + a_s * a_s).sqrt()
     }
 
     /// The same law with a shear strength that grows with compression as `F_s,max + μ F_c`.
@@ -199,18 +235,28 @@ impl CohesiveLaw {
         pressed: f64,
     ) -> BondForces {
         let tension = dn.max(0.0);
-        let a_n = tension * self.inv_dn0;
-        let confinement = 1.0 + self.shear_confinement * pressed;
-        let a_s = ds.abs() * self.inv_ds0 / confinement;
+        let (a_n, a_s) = self.onset_ratios(dn, ds, pressed);
         let (old_n, old_s) = (state.damage_n, state.damage_s);
         match self.mixed_mode {
             MixedMode::Coupled => {
                 let lambda2 = a_n * a_n + a_s * a_s;
-                if lambda2 > state.kappa_n * state.kappa_n && lambda2 > 1.0 {
-                    let lambda = lambda2.sqrt();
+                let drive2 = if self.nonlocal {
+                    state.driver * state.driver
+                } else {
+                    lambda2
+                };
+                if drive2 > state.kappa_n * state.kappa_n && drive2 > 1.0 {
+                    let lambda = drive2.sqrt();
                     state.kappa_n = lambda;
+                    // The final ratio and the drop mix the modes as the bond's own openings
+                    // do; a nonlocal driver can reach a bond that is neither open nor sheared,
+                    // which softens as in tension.
                     let mix = |normal: f64, shear: f64| {
-                        (a_n * a_n * normal + a_s * a_s * shear) / lambda2
+                        if lambda2 > 0.0 {
+                            (a_n * a_n * normal + a_s * a_s * shear) / lambda2
+                        } else {
+                            normal
+                        }
                     };
                     let ratio_c = mix(self.ratio_cn, self.ratio_cs);
                     let drop = mix(self.drop_n, self.drop_s);

@@ -10,6 +10,7 @@
 
 mod assembly;
 pub mod laws;
+mod nonlocal;
 mod pass;
 
 use glam::DVec2;
@@ -23,6 +24,7 @@ use crate::model::measure::{BrokenCounts, EnergyLedger};
 use crate::model::neighbours::{pairs_within, Adjacency};
 use crate::model::team::{Split, Team};
 use laws::{contact_law_index, Laws};
+use nonlocal::NonlocalDriver;
 use pass::{body_chunks, DiscKinematics, PassLayout, PassScratch, Placement};
 
 /// Pairs per parallel work item; fixed so that chunked sums do not depend on thread count.
@@ -63,6 +65,8 @@ pub struct Engine {
 
     links: Vec<Link>,
     link_adjacency: Adjacency,
+    /// The links' nonlocal damage driver (local when its radius is 0).
+    nonlocal: NonlocalDriver,
     contacts: Vec<Contact>,
     built_at: Vec<DVec2>,
 
@@ -169,7 +173,7 @@ impl Engine {
         if !pairs_ok {
             return Err("a pair names a disc or law that does not exist".into());
         }
-        Ok(())
+        self.nonlocal.check(self.links.len())
     }
 
     /// One velocity-Verlet step, in which each fixture body of `fixture_velocities` moves at
@@ -184,6 +188,10 @@ impl Engine {
         std::mem::swap(&mut self.spins, &mut self.next.spins);
         if self.rebuild_due {
             self.rebuild_contacts();
+        }
+        if !self.nonlocal.is_local() {
+            self.nonlocal
+                .update(team, &mut self.links, &self.slice_of, &self.laws);
         }
         self.evaluate_forces(team, true, fixture_velocities);
         self.time += self.dt;
