@@ -51,6 +51,7 @@ fn kernels(c: &mut Criterion) {
                 std::hint::black_box(link.advance(
                     &laws.link[link.kind as usize],
                     &kin,
+                    None,
                     &mut ledger,
                 ));
             }

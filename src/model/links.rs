@@ -194,12 +194,14 @@ impl Link {
     }
 
     /// Advances the link to the present positions and returns its force; adds what it
-    /// dissipated to `ledger`.
+    /// dissipated to `ledger`. `driver` is the nonlocal `λ̄` that drives the bond's damage
+    /// (`model.damage_radius_mm`), `None` for the bond's own.
     #[inline]
     pub fn advance(
         &mut self,
         law: &LinkLaw,
         kin: &Kinematics,
+        driver: Option<f64>,
         ledger: &mut StepDissipation,
     ) -> PairForce {
         let (i, j) = (self.i as usize, self.j as usize);
@@ -231,6 +233,7 @@ impl Link {
                     opening,
                     self.slip,
                     law.pressed(&damage_before, opening, self.burgers_normal.force),
+                    driver,
                 );
                 ledger.fracture += bond.dissipated;
                 let (keep_n, keep_s) = law.burgers_section(&self.damage, opening);

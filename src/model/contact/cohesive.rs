@@ -19,9 +19,9 @@
 //! `D` multiplies both forces. In pure modes this is exactly the single-mode law.
 //! [`MixedMode::Independent`] keeps a damage per mode and breaks the bond when either is 1.
 //!
-//! Nonlocal driver (optional, [`CohesiveLaw::with_nonlocal_driver`]): the coupled law's `λ` is
-//! replaced by `λ̄`, the weighted mean of the drivers of the bonds about this one (see
-//! `model::engine::nonlocal`); the mix of `λ_c` still comes from the bond's own openings.
+//! Nonlocal driver (optional, the `driver` of [`CohesiveLaw::evaluate_pressed`]): the coupled
+//! law's `λ` is replaced by `λ̄`, the weighted mean of the drivers of the bonds about this one
+//! (see `model::engine::nonlocal`); the mix of `λ_c` still comes from the bond's own openings.
 //!
 //! Pressure-dependent shear strength (optional, [`CohesiveLaw::with_compression_friction`]):
 //! under a compressive force `F_c` on the link (`k_n ⟨−δ_n⟩` when the bond carries the
@@ -63,9 +63,6 @@ pub struct CohesiveLaw {
     /// linear softening).
     drop_n: f64,
     drop_s: f64,
-    /// Whether the coupled driver is [`BondDamage::driver`], set each step by the nonlocal
-    /// driver (`model.damage_radius_mm`), instead of the bond's own `λ`.
-    nonlocal: bool,
 }
 
 /// Damage history of one bond.
@@ -77,10 +74,6 @@ pub struct BondDamage {
     pub kappa_s: f64,
     pub damage_n: f64,
     pub damage_s: f64,
-    /// The nonlocal driver `λ̄` the step reads when the law is nonlocal (0 otherwise); set
-    /// from the other links before each step, so a snapshot leaves it out.
-    #[serde(skip)]
-    pub driver: f64,
 }
 
 impl BondDamage {
@@ -156,15 +149,7 @@ impl CohesiveLaw {
             ratio_cs: dsc / ds0,
             drop_n: drop_n / dn0,
             drop_s: drop_s / ds0,
-            nonlocal: false,
         }
-    }
-
-    /// The same law with its coupled damage driven by [`BondDamage::driver`], the nonlocal
-    /// mean of the drivers about the bond, instead of its own.
-    pub fn with_nonlocal_driver(mut self) -> Self {
-        self.nonlocal = true;
-        self
     }
 
     /// The openings in units of their onsets, `(a_n, a_s) = (⟨δ_n⟩/δ_n0, |δ_s|/δ_s0')`, the
@@ -219,13 +204,14 @@ impl CohesiveLaw {
     /// Evaluates the bond at normal opening `dn` and shear slip `ds` (m), updating its damage.
     #[inline]
     pub fn evaluate(&self, state: &mut BondDamage, dn: f64, ds: f64) -> BondForces {
-        self.evaluate_pressed(state, dn, ds, (-dn).max(0.0))
+        self.evaluate_pressed(state, dn, ds, (-dn).max(0.0), None)
     }
 
     /// [`Self::evaluate`] with the confinement of the shear strength given as `pressed` (m),
     /// the compressive force on the link over `k_n`: `⟨−δ_n⟩` when the bond itself carries
     /// the compression, the transmitted compressive force over `k_n` when another element
-    /// does ([`BondCompression::Burgers`]).
+    /// does ([`BondCompression::Burgers`]). With a `driver` (the nonlocal `λ̄`), the coupled
+    /// damage follows it instead of the bond's own `λ`; the independent modes ignore it.
     #[inline]
     pub fn evaluate_pressed(
         &self,
@@ -233,6 +219,7 @@ impl CohesiveLaw {
         dn: f64,
         ds: f64,
         pressed: f64,
+        driver: Option<f64>,
     ) -> BondForces {
         let tension = dn.max(0.0);
         let (a_n, a_s) = self.onset_ratios(dn, ds, pressed);
@@ -240,11 +227,7 @@ impl CohesiveLaw {
         match self.mixed_mode {
             MixedMode::Coupled => {
                 let lambda2 = a_n * a_n + a_s * a_s;
-                let drive2 = if self.nonlocal {
-                    state.driver * state.driver
-                } else {
-                    lambda2
-                };
+                let drive2 = driver.map_or(lambda2, |d| d * d);
                 if drive2 > state.kappa_n * state.kappa_n && drive2 > 1.0 {
                     let lambda = drive2.sqrt();
                     state.kappa_n = lambda;
@@ -430,6 +413,34 @@ mod tests {
             assert!(((work - g_area) / g_area).abs() < 0.01, "work {work}");
             assert!(((dissipated - g_area) / g_area).abs() < 0.01);
         }
+    }
+
+    #[test]
+    fn a_nonlocal_driver_damages_a_closed_bond_as_its_own_pull_would_and_never_heals_it() {
+        let law = law(MixedMode::Coupled);
+        let (mut pulled, mut driven) = (BondDamage::default(), BondDamage::default());
+        let steps = 1_000;
+        for k in 1..=steps {
+            let dn = law.dnc * 0.95 * k as f64 / steps as f64;
+            law.evaluate(&mut pulled, dn, 0.0);
+            let closed = law.evaluate_pressed(&mut driven, 0.0, 0.0, 0.0, Some(dn / law.dn0));
+            assert_eq!(
+                closed.normal, 0.0,
+                "a closed bond carries no cohesive force"
+            );
+            let tolerance = 1e-12 * pulled.damage_n.max(1e-300);
+            assert!(
+                (driven.damage_n - pulled.damage_n).abs() <= tolerance,
+                "step {k}"
+            );
+        }
+        assert!(pulled.damage_n > 0.5 && !pulled.is_broken());
+        let before = driven;
+        law.evaluate_pressed(&mut driven, 0.0, 0.0, 0.0, Some(0.0));
+        assert_eq!(
+            driven, before,
+            "a driver below the history leaves the damage"
+        );
     }
 
     #[test]

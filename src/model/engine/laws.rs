@@ -93,11 +93,6 @@ pub(super) fn build_laws(
             ShearStrength::MohrCoulomb => bond.with_compression_friction(num.friction),
             ShearStrength::Cohesion => bond,
         };
-        let bond = if num.damage_radius_m > 0.0 {
-            bond.with_nonlocal_driver()
-        } else {
-            bond
-        };
         let per_length = area / mastic_length;
         let burgers_normal = BurgersElement::new(
             b.e1_pa * per_length,

@@ -103,7 +103,10 @@ impl Engine {
     /// Forces at rest, before the first step, with the fixtures moving at
     /// `fixture_velocities` (m/s) over it.
     pub fn settle(&mut self, fixture_velocities: &[(u32, DVec2)]) {
-        self.evaluate_forces(&Team::solo(), false, fixture_velocities);
+        let solo = Team::solo();
+        self.nonlocal
+            .update(&solo, &self.links, &self.slice_of, &self.laws);
+        self.evaluate_forces(&solo, false, fixture_velocities);
     }
 
     /// Checks what stepping relies on and a decoded snapshot could break: one entry per disc
@@ -189,10 +192,8 @@ impl Engine {
         if self.rebuild_due {
             self.rebuild_contacts();
         }
-        if !self.nonlocal.is_local() {
-            self.nonlocal
-                .update(team, &mut self.links, &self.slice_of, &self.laws);
-        }
+        self.nonlocal
+            .update(team, &self.links, &self.slice_of, &self.laws);
         self.evaluate_forces(team, true, fixture_velocities);
         self.time += self.dt;
         self.step += 1;
@@ -613,7 +614,8 @@ mod tests {
         let mut ledger = StepDissipation::default();
         for (k, link) in before.links.iter().enumerate() {
             let mut link = *link;
-            let force = link.advance(&before.laws.link[link.kind as usize], &kin, &mut ledger);
+            let law = &before.laws.link[link.kind as usize];
+            let force = link.advance(law, &kin, None, &mut ledger);
             assert_eq!(link, sim.links[k], "link {k}");
             assert_eq!(force, sim.last_pair_forces[k], "force slot of link {k}");
         }

@@ -35,6 +35,10 @@ pub struct NonlocalDriver {
     neighbourhoods: Neighbourhoods,
     #[serde(skip)]
     splits: [Split; 2],
+    /// Each link's `λ̄` from the links as the last step left them, set by [`Self::update`];
+    /// empty for the local driver and until the first update after a restore.
+    #[serde(skip)]
+    drivers: Vec<f64>,
 }
 
 /// Two drivers are the same if they measure the same radius between the same places; the
@@ -74,7 +78,7 @@ impl NonlocalDriver {
         driver
     }
 
-    pub fn is_local(&self) -> bool {
+    fn is_local(&self) -> bool {
         self.radius <= 0.0
     }
 
@@ -121,9 +125,18 @@ impl NonlocalDriver {
         self.neighbourhoods = n;
     }
 
-    /// Sets every link's `damage.driver` to the weighted mean of the drivers the links hold
-    /// now. Derives the neighbourhoods first after a restore.
-    pub fn update(&mut self, team: &Team, links: &mut [Link], slice_of: &[u16], laws: &Laws) {
+    /// Each link's nonlocal driver `λ̄`, one per link, as the last [`Self::update`] left
+    /// them; empty for the local driver, whose links drive their damage themselves.
+    pub fn drivers(&self) -> &[f64] {
+        &self.drivers
+    }
+
+    /// Sets every link's driver to the weighted mean of the drivers the links hold now;
+    /// nothing for the local driver. Derives the neighbourhoods first after a restore.
+    pub fn update(&mut self, team: &Team, links: &[Link], slice_of: &[u16], laws: &Laws) {
+        if self.is_local() {
+            return;
+        }
         if self.neighbourhoods.start.len() != links.len() + 1 {
             self.derive(links, slice_of);
         }
@@ -139,9 +152,7 @@ impl NonlocalDriver {
                 },
             )
             .concat();
-        for (link, mean) in links.iter_mut().zip(self.means(team, &local)) {
-            link.damage.driver = mean;
-        }
+        self.drivers = self.means(team, &local);
     }
 
     /// The weighted mean of `values`, one per link, over each link's neighbourhood, each

@@ -102,7 +102,9 @@ impl<'a> Placement<'a> {
 
 /// A run of pairs with their force slots: one work item of the pair forces.
 enum PairChunk<'a> {
-    Links(&'a mut [Link], &'a mut [PairForce]),
+    /// Links with their nonlocal drivers (empty when the links drive their damage
+    /// themselves) and their force slots.
+    Links(&'a mut [Link], &'a [f64], &'a mut [PairForce]),
     Contacts(&'a mut [Contact], &'a mut [PairForce]),
 }
 
@@ -119,19 +121,22 @@ impl PairChunk<'_> {
         };
         let mut ledger = StepDissipation::default();
         match self {
-            PairChunk::Links(links, forces) => advance_pairs(
+            PairChunk::Links(links, drivers, forces) => advance_pairs(
                 links,
                 forces,
                 kin,
                 |link| link.j,
-                |link| link.advance(&laws.link[link.kind as usize], kin, &mut ledger),
+                |k, link| {
+                    let law = &laws.link[link.kind as usize];
+                    link.advance(law, kin, drivers.get(k).copied(), &mut ledger)
+                },
             ),
             PairChunk::Contacts(contacts, forces) => advance_pairs(
                 contacts,
                 forces,
                 kin,
                 |c| c.j,
-                |c| c.advance(&laws.contact[c.law as usize], kin, &mut ledger),
+                |_, c| c.advance(&laws.contact[c.law as usize], kin, &mut ledger),
             ),
         }
         ledger
@@ -141,7 +146,7 @@ impl PairChunk<'_> {
 /// How many pairs ahead the pair kernels prefetch the second disc of a pair.
 const PREFETCH_AHEAD: usize = 4;
 
-/// `forces[k] = advance(&mut pairs[k])` for every pair, in order, prefetching the second
+/// `forces[k] = advance(k, &mut pairs[k])` for every pair, in order, prefetching the second
 /// disc (`second_disc`) of the pair [`PREFETCH_AHEAD`] places on. A run's pairs are sorted
 /// by their first disc, whose data the processor then streams by itself, but the second
 /// discs are scattered, and at the edge of a thread's region of the specimen they were
@@ -152,14 +157,14 @@ fn advance_pairs<P>(
     forces: &mut [PairForce],
     kin: &Kinematics,
     second_disc: impl Fn(&P) -> u32,
-    mut advance: impl FnMut(&mut P) -> PairForce,
+    mut advance: impl FnMut(usize, &mut P) -> PairForce,
 ) {
     let forces = &mut forces[..pairs.len()];
     for k in 0..pairs.len() {
         if let Some(ahead) = pairs.get(k + PREFETCH_AHEAD) {
             kin.prefetch(second_disc(ahead) as usize);
         }
-        forces[k] = advance(&mut pairs[k]);
+        forces[k] = advance(k, &mut pairs[k]);
     }
 }
 
@@ -399,6 +404,7 @@ impl Engine {
             dt: self.dt,
         };
         let laws = &self.laws;
+        let drivers = self.nonlocal.drivers();
         let layout = &self.layout;
         let scratch = &mut self.scratch;
         scratch
@@ -431,11 +437,13 @@ impl Engine {
                 PartsMut::new(&mut self.contacts, &layout.contacts),
                 Each::new(&mut scratch.pair_ledgers),
             ),
-            |_, (links, contacts, ledger), forces| {
+            |w, (links, contacts, ledger), forces| {
                 let chunk = if links.is_empty() {
                     PairChunk::Contacts(contacts, forces)
+                } else if drivers.is_empty() {
+                    PairChunk::Links(links, &[], forces)
                 } else {
-                    PairChunk::Links(links, forces)
+                    PairChunk::Links(links, &drivers[layout.links.range(w)], forces)
                 };
                 *ledger = chunk.advance(laws, &kin);
             },
