@@ -6,13 +6,6 @@ mod common;
 use itsdem::config::Config;
 use itsdem::model::Simulation;
 
-/// The smoke config with each bond's damage driven by the mean over 3 mm about it.
-fn nonlocal_smoke() -> Config {
-    let mut c = common::smoke_config();
-    c.model.damage_radius_mm = Some(3.0);
-    c
-}
-
 fn run_with_threads(config: &Config, threads: usize, steps: u64) -> Simulation {
     let params = config.to_params();
     let pool = rayon::ThreadPoolBuilder::new()
@@ -28,7 +21,7 @@ fn run_with_threads(config: &Config, threads: usize, steps: u64) -> Simulation {
 
 #[test]
 fn one_and_two_threads_give_identical_runs_to_the_end() {
-    for config in [common::smoke_config(), nonlocal_smoke()] {
+    for config in [common::smoke_config(), common::nonlocal_smoke_config()] {
         same_run_on_one_and_two_threads(&config);
     }
 }
@@ -47,7 +40,7 @@ fn same_run_on_one_and_two_threads(config: &Config) {
 fn snapshot_restore_step_matches_the_uninterrupted_run() {
     restored_run_matches(&common::smoke_config(), 30_000);
     // The nonlocal run is restored as its bonds soften, just before the peak.
-    restored_run_matches(&nonlocal_smoke(), 50_000);
+    restored_run_matches(&common::nonlocal_smoke_config(), 50_000);
 }
 
 fn restored_run_matches(config: &Config, snapshot_at: u64) {

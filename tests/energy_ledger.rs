@@ -66,9 +66,8 @@ fn ledger_closes_with_two_branch_softening() {
 fn ledger_closes_with_the_nonlocal_damage_driver() {
     // A bond whose neighbours open softens before its own opening asks it to: the work it no
     // longer stores must still be booked as fracture, not lost.
-    let mut config = common::smoke_config();
-    config.model.damage_radius_mm = Some(3.0);
-    let sim = run_to_its_stop(&config.to_params(), 0.01);
+    let params = common::nonlocal_smoke_config().to_params();
+    let sim = run_to_its_stop(&params, 0.01);
     let e = sim.energy_report();
     assert!(sim.broken().total() > 0);
     assert!(e.fracture_j > 0.3 * e.work_in_j, "{e:?}");

@@ -176,6 +176,11 @@ impl Kinematics<'_> {
 }
 
 impl Link {
+    /// The point halfway between the link's discs at `positions` (m).
+    pub fn midpoint(&self, positions: &[DVec2]) -> DVec2 {
+        0.5 * (positions[self.i as usize] + positions[self.j as usize])
+    }
+
     /// The intact link of discs `i` and `j`, at rest when their surfaces are `rest_opening`
     /// apart (m).
     pub fn new(i: u32, j: u32, kind: LinkKind, rest_opening: f64) -> Self {

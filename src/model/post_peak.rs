@@ -354,7 +354,7 @@ impl CrackFigures {
         let mut near = 0u32;
         let mut damaged_off_line = Vec::new();
         for link in links {
-            let mid = 0.5 * (positions[link.i as usize] + positions[link.j as usize]) - centre;
+            let mid = link.midpoint(positions) - centre;
             let off_line = axis.perp_dot(mid).abs();
             if link.status == BondStatus::Intact {
                 let damage = link.damage.damage();

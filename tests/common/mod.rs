@@ -15,6 +15,14 @@ pub fn smoke_config() -> Config {
     Config::load(&repo_path("configs/smoke.toml")).expect("configs/smoke.toml is valid")
 }
 
+/// The smoke config with each bond's damage driven by the mean over 3 mm about it
+/// (`model.damage_radius_mm`).
+pub fn nonlocal_smoke_config() -> Config {
+    let mut c = smoke_config();
+    c.model.damage_radius_mm = Some(3.0);
+    c
+}
+
 /// A purely elastic, homogeneous mastic specimen: no aggregate, no voids, dashpots so slow
 /// that the Burgers element is the Maxwell spring alone, bonds too strong to damage.
 pub fn elastic_config(diameter_mm: f64, strip_width_mm: f64) -> Config {

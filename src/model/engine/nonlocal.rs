@@ -65,10 +65,7 @@ impl NonlocalDriver {
         if radius <= 0.0 {
             return NonlocalDriver::default();
         }
-        let rest_midpoints = links
-            .iter()
-            .map(|l| 0.5 * (positions[l.i as usize] + positions[l.j as usize]))
-            .collect();
+        let rest_midpoints = links.iter().map(|l| l.midpoint(positions)).collect();
         let mut driver = NonlocalDriver {
             radius,
             rest_midpoints,
@@ -195,33 +192,28 @@ fn local_driver(link: &Link, laws: &Laws) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::links::LinkKind;
+    use crate::model::links::{link_pairs, LinkKind};
+    use crate::model::material::Material;
+    use crate::model::specimen::hex_lattice;
 
-    /// A triangular lattice of `side × side` discs `spacing` (m) apart, its nearest
-    /// neighbours linked: the links' midpoints form a kagome lattice, each site of which is a
-    /// centre of inversion of the whole lattice.
-    fn lattice(side: usize, spacing: f64) -> (Vec<DVec2>, Vec<Link>) {
-        let positions: Vec<DVec2> = (0..side * side)
-            .map(|k| {
-                let (row, col) = ((k / side) as f64, (k % side) as f64);
-                DVec2::new(col + 0.5 * row, row * 0.75f64.sqrt()) * spacing
-            })
-            .collect();
-        let links = pairs_within(&positions, 1.01 * spacing, |_, _| true)
+    /// The specimen's triangular lattice of mastic discs `spacing` (m) apart within `radius`
+    /// (m), its neighbours linked: the links' midpoints form a kagome lattice, each site of
+    /// which is a centre of inversion of the whole lattice.
+    fn lattice(radius: f64, spacing: f64) -> (Vec<DVec2>, Vec<Link>) {
+        let positions = hex_lattice(radius, spacing, 0.0);
+        let mastic = vec![Material::Mastic; positions.len()];
+        let links = link_pairs(&positions, &mastic, &vec![0; positions.len()], spacing)
             .into_iter()
             .map(|(i, j)| Link::new(i, j, LinkKind::MasticMastic, 0.0))
             .collect();
         (positions, links)
     }
 
-    fn midpoint(link: &Link, positions: &[DVec2]) -> DVec2 {
-        0.5 * (positions[link.i as usize] + positions[link.j as usize])
-    }
-
     #[test]
     fn weights_sum_to_one_and_a_constant_field_stays_constant() {
-        let (positions, links) = lattice(20, 1e-3);
-        let mut driver = NonlocalDriver::new(2.5e-3, &links, &positions, &vec![0; 400]);
+        let (positions, links) = lattice(10e-3, 1e-3);
+        let slice_of = vec![0; positions.len()];
+        let mut driver = NonlocalDriver::new(2.5e-3, &links, &positions, &slice_of);
         let n = &driver.neighbourhoods;
         for k in 0..links.len() {
             let range = n.start[k] as usize..n.start[k + 1] as usize;
@@ -236,13 +228,14 @@ mod tests {
     #[test]
     fn a_linear_field_keeps_its_value_where_the_neighbourhood_is_whole() {
         let (spacing, radius) = (1e-3, 2.3e-3);
-        let (positions, links) = lattice(24, spacing);
+        let (positions, links) = lattice(12e-3, spacing);
         let field = |p: DVec2| 0.3 + 400.0 * p.x - 250.0 * p.y;
         let values: Vec<f64> = links
             .iter()
-            .map(|l| field(midpoint(l, &positions)))
+            .map(|l| field(l.midpoint(&positions)))
             .collect();
-        let mut driver = NonlocalDriver::new(radius, &links, &positions, &vec![0; 24 * 24]);
+        let slice_of = vec![0; positions.len()];
+        let mut driver = NonlocalDriver::new(radius, &links, &positions, &slice_of);
         let means = driver.means(&Team::solo(), &values);
         // The three sublattices of the kagome lattice are alike, so a neighbourhood missing
         // no site holds as many links as the largest.
@@ -268,7 +261,7 @@ mod tests {
 
     #[test]
     fn the_slices_do_not_share_their_drivers() {
-        let (mut positions, mut links) = lattice(10, 1e-3);
+        let (mut positions, mut links) = lattice(5e-3, 1e-3);
         let (copy, copy_links) = (positions.clone(), links.clone());
         let offset = positions.len() as u32;
         positions.extend(copy);
@@ -292,8 +285,8 @@ mod tests {
 
     #[test]
     fn a_restored_driver_derives_the_same_neighbourhoods() {
-        let (positions, links) = lattice(12, 1e-3);
-        let slice_of = vec![0; 144];
+        let (positions, links) = lattice(6e-3, 1e-3);
+        let slice_of = vec![0; positions.len()];
         let mut built = NonlocalDriver::new(2e-3, &links, &positions, &slice_of);
         let bytes = bincode::serde::encode_to_vec(&built, bincode::config::standard()).unwrap();
         let (mut restored, _): (NonlocalDriver, usize) =

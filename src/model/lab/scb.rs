@@ -134,7 +134,7 @@ fn broken_midpoints(engine: &Engine) -> Vec<DVec2> {
         .links()
         .iter()
         .filter(|l| l.status != BondStatus::Intact)
-        .map(|l| 0.5 * (positions[l.i as usize] + positions[l.j as usize]))
+        .map(|l| l.midpoint(positions))
         .collect()
 }
 
@@ -151,8 +151,5 @@ fn most_damaged(engine: &Engine) -> Option<DVec2> {
                 (0, 0.0f32),
                 |best, (k, d)| if d > best.1 { (k, d) } else { best },
             );
-    (damage > 0.0).then(|| {
-        let l = &links[k];
-        0.5 * (positions[l.i as usize] + positions[l.j as usize])
-    })
+    (damage > 0.0).then(|| links[k].midpoint(positions))
 }
