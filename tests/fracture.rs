@@ -1,5 +1,6 @@
-//! Fracture as a property of the material: the peak does not move with the disc size, a crack
-//! that has run carries no tension across it, and the post-peak and crack figures of a run
+//! Fracture as a property of the material: the peak does not move with the disc size, it
+//! moves with the specimen's size as a quasi-brittle material's does, a crack that has run
+//! carries no tension across it, and the post-peak and crack figures of a run
 //! agree with its own history and final state.
 
 mod common;
@@ -43,6 +44,41 @@ fn the_peak_and_its_travel_do_not_move_when_the_discs_are_halved() {
         "travel at peak {:.3} mm at 1.5 mm, {:.3} mm at 0.75 mm",
         coarse.top_displacement_at_peak_mm,
         fine.top_displacement_at_peak_mm
+    );
+}
+
+/// The homogeneous mastic specimen at diameter `diameter_mm`, with strips in proportion
+/// (3.75 mm on the smoke specimen's 30 mm, as 12.7 mm on 101.6 mm).
+fn similar_mastic_disc(diameter_mm: f64) -> Config {
+    let mut c = mastic_smoke(1.5);
+    c.loading.strip_width_mm *= diameter_mm / c.specimen.diameter_mm;
+    c.specimen.diameter_mm = diameter_mm;
+    c
+}
+
+/// A material with a finite fracture energy has a size effect: geometrically similar discs
+/// split at a lower nominal strength the larger they are, by less than linear elastic
+/// fracture mechanics' `1/√D` (a factor √2 per doubling) and more than strength theory's
+/// nothing, and the larger disc falls off the faster after its peak (docs/model.md §11.11).
+#[test]
+fn a_larger_similar_disc_splits_at_a_lower_strength_and_falls_faster() {
+    let small = run_to_end(&similar_mastic_disc(24.0), 1).summary(0.0, "");
+    let large = run_to_end(&similar_mastic_disc(48.0), 1).summary(0.0, "");
+    let strength_ratio = small.its_kpa / large.its_kpa;
+    assert!(
+        (1.02..std::f64::consts::SQRT_2).contains(&strength_ratio),
+        "ITS {:.1} kPa at 24 mm, {:.1} kPa at 48 mm",
+        small.its_kpa,
+        large.its_kpa
+    );
+    let (small_fall, large_fall) = (
+        small.post_peak.ratio_65.unwrap(),
+        large.post_peak.ratio_65.unwrap(),
+    );
+    assert!(
+        small_fall > large_fall,
+        "65 % of the peak at {small_fall:.3} × the peak's travel at 24 mm, {large_fall:.3} × at \
+         48 mm"
     );
 }
 
