@@ -48,10 +48,14 @@ fn the_peak_and_its_travel_do_not_move_when_the_discs_are_halved() {
 }
 
 /// The homogeneous mastic specimen at diameter `diameter_mm`, with strips in proportion
-/// (3.75 mm on the smoke specimen's 30 mm, as 12.7 mm on 101.6 mm).
+/// (3.75 mm on the smoke specimen's 30 mm, as 12.7 mm on 101.6 mm) and the strip's rate in
+/// proportion too, so that every size is strained at the same rate and the viscous mastic
+/// does not make the smaller one stronger by its rate alone.
 fn similar_mastic_disc(diameter_mm: f64) -> Config {
     let mut c = mastic_smoke(1.5);
-    c.loading.strip_width_mm *= diameter_mm / c.specimen.diameter_mm;
+    let scale = diameter_mm / c.specimen.diameter_mm;
+    c.loading.strip_width_mm *= scale;
+    c.loading.rate_mm_per_min *= scale;
     c.specimen.diameter_mm = diameter_mm;
     c
 }
