@@ -12,7 +12,7 @@ use serde::Serialize;
 
 use crate::config::Config;
 use crate::model::material::passing_at;
-use crate::model::params::ModelParams;
+use crate::model::params::{ModelParams, MASTIC_POISSON_RATIO};
 use crate::model::specimen::{generate, Specimen};
 use crate::output;
 use crate::specimen_image::overlay::overlay;
@@ -149,8 +149,39 @@ pub struct SpecimenReport {
     /// From the gradation's volumetrics, or the image's pixels.
     pub target_aggregate_fraction: f64,
     pub size_distribution: Vec<SieveRow>,
+    pub mastic: MasticRheology,
     pub image: Option<ImageReport>,
     pub overlay: Option<PathBuf>,
+}
+
+/// The angular frequency (rad/s) at which a dynamic shear rheometer grades binders and
+/// mastics (AASHTO M 320), and at which the report states the mastic's modulus.
+pub const RHEOMETER_RAD_PER_S: f64 = 10.0;
+
+/// What the config's Burgers parameters make of the mastic, in the figures a rheometer test
+/// of the mastic gives, so that a laboratory can hold them against its own measurement.
+#[derive(Debug, Clone, Serialize)]
+pub struct MasticRheology {
+    pub angular_frequency_rad_s: f64,
+    /// `|G*| = |E*| / (2 (1 + ν))` at that frequency (MPa).
+    pub shear_modulus_mpa: f64,
+    pub phase_angle_deg: f64,
+    /// `η1 / E1`, the Maxwell arm's relaxation time (ms).
+    pub maxwell_relaxation_ms: f64,
+    /// `η2 / E2`, the Kelvin element's retardation time (ms).
+    pub kelvin_retardation_ms: f64,
+}
+
+fn mastic_rheology(params: &ModelParams) -> MasticRheology {
+    let b = &params.burgers;
+    let modulus = b.dynamic_modulus(RHEOMETER_RAD_PER_S);
+    MasticRheology {
+        angular_frequency_rad_s: RHEOMETER_RAD_PER_S,
+        shear_modulus_mpa: modulus.magnitude_pa / (2.0 * (1.0 + MASTIC_POISSON_RATIO)) / 1e6,
+        phase_angle_deg: modulus.phase_angle_rad.to_degrees(),
+        maxwell_relaxation_ms: 1e3 * b.eta1_pa_s / b.e1_pa,
+        kelvin_retardation_ms: 1e3 * b.eta2_pa_s / b.e2_pa,
+    }
 }
 
 fn is_one_slice(slices: &u32) -> bool {
@@ -231,6 +262,7 @@ pub fn report(config: &Config, params: &ModelParams, built: &Built, seed: u64) -
         void_area_fraction: s.void_fraction,
         target_aggregate_fraction: s.target_aggregate_fraction,
         size_distribution: size_distribution(specimen, params),
+        mastic: mastic_rheology(params),
         image,
         overlay: None,
     }
@@ -342,6 +374,17 @@ pub fn describe(report: &SpecimenReport, min_size_mm: f64) -> Vec<String> {
                 .map_or_else(|| "-".to_string(), |p| format!("{p:.1}"))
         ));
     }
+    let m = &report.mastic;
+    lines.push(format!(
+        "  mastic (the Burgers parameters) at {} rad/s: |G*| {:.3} MPa, phase angle {:.1}°; \
+         relaxation times η1/E1 {:.3} ms, η2/E2 {:.3} ms (to hold against a rheometer test of \
+         the mastic, docs/model.md §11.11)",
+        m.angular_frequency_rad_s,
+        m.shear_modulus_mpa,
+        m.phase_angle_deg,
+        m.maxwell_relaxation_ms,
+        m.kelvin_retardation_ms
+    ));
     if let Some(path) = &report.overlay {
         lines.push(format!("  overlay: {}", path.display()));
     }

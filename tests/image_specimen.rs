@@ -622,6 +622,18 @@ fn specimen_reports_an_image_config_and_writes_the_overlay() {
     let aggregate = report["aggregate_area_fraction"].as_f64().unwrap();
     let voids = report["void_area_fraction"].as_f64().unwrap();
     assert!((aggregate - 0.359).abs() < 0.005 && (voids - 0.05).abs() < 0.002);
+    // The mastic as a rheometer would see it: MDC-19's η1/E1 = 800 kPa·s / 300 000 kPa and
+    // η2/E2 = 25 / 40 000, and elements in series are softer than each alone, so |G*| at
+    // 10 rad/s lies below the Maxwell dashpot's ωη1 / (2 (1 + ν)), and the response is mostly
+    // viscous.
+    let mastic = &report["mastic"];
+    let figure = |key: &str| mastic[key].as_f64().unwrap();
+    assert!((figure("maxwell_relaxation_ms") - 800.0 / 300_000.0 * 1e3).abs() < 1e-9);
+    assert!((figure("kelvin_retardation_ms") - 25.0 / 40_000.0 * 1e3).abs() < 1e-9);
+    let dashpot_mpa = 10.0 * 800e3 / 2.7 / 1e6;
+    let shear = figure("shear_modulus_mpa");
+    assert!(0.9 * dashpot_mpa < shear && shear < dashpot_mpa, "{mastic}");
+    assert!(figure("phase_angle_deg") > 60.0, "{mastic}");
     assert!(String::from_utf8_lossy(&run.stderr).contains("not used"));
     let overlay = image::open(out.join("specimen.png")).unwrap();
     assert_eq!(overlay.width(), 2 * overlay.height());
@@ -643,7 +655,7 @@ fn specimen_reports_an_image_config_and_writes_the_overlay() {
     );
     let text = String::from_utf8_lossy(&run.stdout);
     assert!(
-        text.contains("drawn from the gradation") && text.contains("gradation"),
+        text.contains("drawn from the gradation") && text.contains("|G*|"),
         "{text}"
     );
     assert!(image::open(&face).is_ok());

@@ -258,6 +258,36 @@ pub struct BurgersParams {
     pub eta2_pa_s: f64,
 }
 
+/// The mastic's Poisson ratio: its Hertz contacts use it with E1, and its shear modulus is
+/// `E / (2 (1 + ν))` (docs/model.md §3.2).
+pub const MASTIC_POISSON_RATIO: f64 = 0.35;
+
+/// The steady response of a viscoelastic material to a sinusoidal strain.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DynamicModulus {
+    /// `|E*|` (Pa): stress amplitude over strain amplitude.
+    pub magnitude_pa: f64,
+    /// Phase angle δ (rad) by which the stress leads the strain: 0 for an elastic solid,
+    /// π/2 for a Newtonian fluid.
+    pub phase_angle_rad: f64,
+}
+
+impl BurgersParams {
+    /// The Burgers material's complex modulus at the angular frequency `omega` (rad/s), from
+    /// its complex compliance `1/E* = 1/E1 + 1/(iωη1) + 1/(E2 + iωη2)`: the storage part
+    /// `J' = 1/E1 + E2/(E2² + ω²η2²)` and the loss part `J'' = 1/(ωη1) + ωη2/(E2² + ω²η2²)`
+    /// (1/Pa) give `|E*| = 1/√(J'² + J''²)` and `tan δ = J''/J'`.
+    pub fn dynamic_modulus(&self, omega: f64) -> DynamicModulus {
+        let kelvin = self.e2_pa * self.e2_pa + (omega * self.eta2_pa_s).powi(2);
+        let storage = 1.0 / self.e1_pa + self.e2_pa / kelvin;
+        let loss = 1.0 / (omega * self.eta1_pa_s) + omega * self.eta2_pa_s / kelvin;
+        DynamicModulus {
+            magnitude_pa: 1.0 / storage.hypot(loss),
+            phase_angle_rad: loss.atan2(storage),
+        }
+    }
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct FractureParams {
     pub sn_max_pa: f64,

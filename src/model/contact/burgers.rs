@@ -140,6 +140,7 @@ impl BurgersElement {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::params::{BurgersParams, DynamicModulus};
 
     /// Applies `force` at t = 0 (the Maxwell spring answers at once) and holds it: each step
     /// solves for the elongation increment that keeps the force constant (the update is
@@ -208,6 +209,59 @@ mod tests {
             let loss_b = shear.advance(&mut b_alone, du.y);
             assert_eq!((a, b), (a_alone, b_alone), "step {k}");
             assert_eq!(losses, DVec2::new(loss_a, loss_b), "step {k}");
+        }
+    }
+
+    /// A second way to the closed-form complex modulus: an element of unit section over unit
+    /// length (springs in Pa, dashpots in Pa·s) driven through a sinusoidal elongation until
+    /// the start has died away; the force's amplitude and its lead over the elongation,
+    /// projected on sin and cos over whole periods, are |E*| and δ.
+    #[test]
+    fn sinusoidal_driving_gives_the_closed_form_dynamic_modulus() {
+        let mastic = BurgersParams {
+            e1_pa: 3e8,
+            eta1_pa_s: 8e5,
+            e2_pa: 4e7,
+            eta2_pa_s: 2.5e4,
+        };
+        for (omega, viscosity_factor) in [(10.0, 1.0), (62.8, 1.0), (10.0, 1000.0)] {
+            let m = BurgersParams {
+                eta1_pa_s: mastic.eta1_pa_s * viscosity_factor,
+                eta2_pa_s: mastic.eta2_pa_s * viscosity_factor,
+                ..mastic.clone()
+            };
+            let period = std::f64::consts::TAU / omega;
+            let steps_per_period = 20_000;
+            let dt = period / steps_per_period as f64;
+            let e = BurgersElement::new(m.e1_pa, m.eta1_pa_s, m.e2_pa, m.eta2_pa_s, dt);
+            let mut state = BurgersState::default();
+            let amplitude = 1e-4;
+            let elongation = |k: usize| amplitude * (omega * k as f64 * dt).sin();
+            let (settle, measured) = (40 * steps_per_period, 4 * steps_per_period);
+            let (mut in_phase, mut quadrature) = (0.0, 0.0);
+            for k in 1..=settle + measured {
+                e.advance(&mut state, elongation(k) - elongation(k - 1));
+                if k > settle {
+                    let phase = omega * k as f64 * dt;
+                    in_phase += state.force * phase.sin();
+                    quadrature += state.force * phase.cos();
+                }
+            }
+            let half = 0.5 * measured as f64;
+            let (in_phase, quadrature) = (in_phase / half, quadrature / half);
+            let driven = DynamicModulus {
+                magnitude_pa: in_phase.hypot(quadrature) / amplitude,
+                phase_angle_rad: quadrature.atan2(in_phase),
+            };
+            let exact = m.dynamic_modulus(omega);
+            assert!(
+                (driven.magnitude_pa / exact.magnitude_pa - 1.0).abs() < 1e-3,
+                "ω = {omega}, η × {viscosity_factor}: |E*| {driven:?} against {exact:?}"
+            );
+            assert!(
+                (driven.phase_angle_rad - exact.phase_angle_rad).abs() < 1e-3,
+                "ω = {omega}, η × {viscosity_factor}: δ {driven:?} against {exact:?}"
+            );
         }
     }
 

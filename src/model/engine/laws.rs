@@ -10,7 +10,7 @@ use crate::model::contacts::ContactLaw;
 use crate::model::links::{Link, LinkKind, LinkLaw};
 use crate::model::material::Material;
 use crate::model::params::{
-    MasticSteelLaw, ModelParams, ShearStrength, StiffnessReading, TestParams,
+    MasticSteelLaw, ModelParams, ShearStrength, StiffnessReading, TestParams, MASTIC_POISSON_RATIO,
 };
 
 /// Contact law slot of an unordered material pair.
@@ -123,7 +123,7 @@ pub(super) fn build_laws(
 
     let elastic = |m: Material| match m {
         Material::Aggregate => (params.aggregate.youngs_pa, params.aggregate.poisson),
-        Material::Mastic => (b.e1_pa, 0.35),
+        Material::Mastic => (b.e1_pa, MASTIC_POISSON_RATIO),
         Material::Steel => (params.steel.youngs_pa, params.steel.poisson),
     };
     let mass = |m: Material| match m {
