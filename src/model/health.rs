@@ -3,8 +3,11 @@
 //! explicit integration shows itself in three ways, any of which ends the run:
 //!
 //! - a number that is no longer finite (a position, a velocity, an energy);
-//! - discs far outside the specimen: the cloud of discs spreads beyond [`SPREAD_LIMIT`]
-//!   specimen diameters, which a splitting specimen between two strips never does;
+//! - discs flung out of the specimen: more than [`ESCAPED_LIMIT`] of them lie farther than
+//!   [`ESCAPE_DISTANCE`] specimen diameters from its centre. A split specimen may shed a few
+//!   loose discs that drift away on the velocity they had when their last link broke (the
+//!   fragments that fall off a laboratory's specimen); that is not a divergence, and those
+//!   discs fly on harmlessly. A blow-up sends a crowd;
 //! - energy out of nothing: what the specimen holds and has dissipated exceeds
 //!   [`ENERGY_LIMIT`] times the work the strips did on it (plus a floor of
 //!   [`ENERGY_FLOOR`] of the energy that would split the specimen along a diameter, so
@@ -15,8 +18,11 @@
 
 use std::fmt;
 
-/// The widest spread of the discs, in specimen diameters.
-pub const SPREAD_LIMIT: f64 = 3.0;
+/// How far from the specimen's centre (the origin) a disc has left the specimen, in specimen
+/// diameters.
+pub const ESCAPE_DISTANCE: f64 = 1.5;
+/// The fraction of the discs that may have left the specimen before the run is diverged.
+pub const ESCAPED_LIMIT: f64 = 0.01;
 /// How far the energy accounted for may exceed the work in.
 pub const ENERGY_LIMIT: f64 = 2.0;
 /// The energy floor, as a fraction of the fracture energy of one diameter.
@@ -32,8 +38,11 @@ pub struct Vitals {
     pub stored_j: f64,
     /// Energy dissipated so far: fracture, viscous, damping, friction (J).
     pub dissipated_j: f64,
-    /// Width and height of the smallest box around every disc (m).
-    pub extent_m: [f64; 2],
+    /// Every disc of the run, the fixtures' included.
+    pub discs: usize,
+    /// The discs farther than [`ESCAPE_DISTANCE`] specimen diameters from the specimen's
+    /// centre, or at a distance that is not a number.
+    pub escaped: usize,
     /// Whether every position and velocity is finite.
     pub finite: bool,
     pub specimen_diameter_m: f64,
@@ -67,19 +76,14 @@ pub fn check(v: &Vitals) -> Result<(), Divergence> {
                 .to_string(),
         );
     }
-    // A NaN extent must fail the check below, which `f64::max` alone would pass over.
-    let [width, height] = v.extent_m;
-    let widest = if width.is_nan() || height.is_nan() {
-        f64::NAN
-    } else {
-        width.max(height)
-    };
-    let spread = widest / v.specimen_diameter_m;
-    // NaN too.
-    if spread.is_nan() || spread > SPREAD_LIMIT {
+    if v.escaped as f64 > ESCAPED_LIMIT * v.discs as f64 {
         return diverged(format!(
-            "discs have left the specimen: they spread over {spread:.3e} specimen diameters \
-             (at most {SPREAD_LIMIT} in a test)"
+            "discs have left the specimen: {} of its {} discs lie farther than \
+             {ESCAPE_DISTANCE} specimen diameters from its centre (at most {} % may, as loose \
+             fragments)",
+            v.escaped,
+            v.discs,
+            ESCAPED_LIMIT * 100.0
         ));
     }
     let accounted = v.stored_j + v.dissipated_j;
@@ -104,7 +108,8 @@ mod tests {
             work_in_j: 1e-3,
             stored_j: 4e-4,
             dissipated_j: 5e-4,
-            extent_m: [0.03, 0.031],
+            discs: 1000,
+            escaped: 0,
             finite: true,
             specimen_diameter_m: 0.03,
             split_energy_j: 0.0132,
@@ -135,16 +140,20 @@ mod tests {
             ..sound()
         });
         assert!(inf.contains("finite"), "{inf}");
+        let shed = Vitals {
+            escaped: 10,
+            ..sound()
+        };
+        assert_eq!(
+            check(&shed),
+            Ok(()),
+            "a few loose fragments are not a divergence"
+        );
         let flown = what(Vitals {
-            extent_m: [0.03, 1.0],
+            escaped: 11,
             ..sound()
         });
-        assert!(flown.contains("left the specimen"), "{flown}");
-        let nan_extent = what(Vitals {
-            extent_m: [f64::NAN, 0.03],
-            ..sound()
-        });
-        assert!(nan_extent.contains("left the specimen"), "{nan_extent}");
+        assert!(flown.contains("11 of its 1000 discs"), "{flown}");
         let created = what(Vitals {
             stored_j: 0.29,
             ..sound()

@@ -323,19 +323,19 @@ impl Simulation {
         Ok(taken)
     }
 
-    /// What the health checks read: the energy ledger and the extent of the discs.
+    /// What the health checks read: the energy ledger, whether every number is finite and how
+    /// many discs have left the specimen.
     pub fn vitals(&self) -> Vitals {
         let report = self.energy_report();
-        let mut lo = DVec2::splat(f64::INFINITY);
-        let mut hi = DVec2::splat(f64::NEG_INFINITY);
+        let spec = &self.params.specimen;
+        let reach = health::ESCAPE_DISTANCE * spec.diameter_m;
         let mut finite = true;
+        let mut escaped = 0;
         for (x, v) in self.positions().iter().zip(self.velocities()) {
             finite &= x.is_finite() && v.is_finite();
-            lo = lo.min(*x);
-            hi = hi.max(*x);
+            let distance = x.length();
+            escaped += usize::from(distance.is_nan() || distance > reach);
         }
-        let extent = hi - lo;
-        let spec = &self.params.specimen;
         Vitals {
             step: self.steps(),
             work_in_j: report.work_in_j,
@@ -344,7 +344,8 @@ impl Simulation {
                 + report.viscous_j
                 + report.damping_j
                 + report.friction_j,
-            extent_m: [extent.x, extent.y],
+            discs: self.positions().len(),
+            escaped,
             finite,
             specimen_diameter_m: spec.diameter_m,
             split_energy_j: self.params.fracture.gn_j_per_m2
