@@ -1,5 +1,5 @@
 //! The divergence checks judge the specimen, not a stray disc: a split specimen may shed a few
-//! loose discs that drift far away (a MAM-25 study run shed one, 14.7 mm into the test, after
+//! loose discs that drift far away (a MAM-25 study run failed on such discs, 14.7 mm into the test, after
 //! 17 s of drift), and the run must go on; a crowd of discs far out is a blow-up.
 
 mod common;
