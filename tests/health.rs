@@ -1,6 +1,6 @@
 //! The divergence checks judge the specimen, not a stray disc: a split specimen may shed a few
-//! loose discs that drift far away (a MAM-25 study run failed on such discs, 14.7 mm into the test, after
-//! 17 s of drift), and the run must go on; a crowd of discs far out is a blow-up.
+//! loose discs that drift far away (a MAM-25 study run failed on such discs, 14.7 mm into the
+//! test, after 17 s of drift), and the run must go on; a crowd of discs far out is a blow-up.
 
 mod common;
 
@@ -32,12 +32,11 @@ fn a_few_loose_discs_far_away_are_fragments_and_the_run_goes_on() {
         "the smoke specimen is too small for this test"
     );
     let mut sim = with_loose_discs(allowed);
-    let escaped = sim
-        .positions()
-        .iter()
-        .filter(|x| x.length() > ESCAPE_DISTANCE * sim.params.specimen.diameter_m)
-        .count();
-    assert_eq!(escaped, allowed);
+    assert_eq!(
+        sim.vitals().escaped,
+        allowed,
+        "the discs moved out are counted"
+    );
     assert_eq!(sim.advance_checked(400), Ok(400));
 }
 

@@ -18,8 +18,8 @@
 
 use std::fmt;
 
-/// How far from the specimen's centre (the origin) a disc has left the specimen, in specimen
-/// diameters.
+/// The distance from the specimen's centre (the origin), in specimen diameters, beyond which
+/// a disc has left the specimen.
 pub const ESCAPE_DISTANCE: f64 = 1.5;
 /// The fraction of the discs that may have left the specimen before the run is diverged.
 pub const ESCAPED_LIMIT: f64 = 0.01;
@@ -45,7 +45,6 @@ pub struct Vitals {
     pub escaped: usize,
     /// Whether every position and velocity is finite.
     pub finite: bool,
-    pub specimen_diameter_m: f64,
     /// Normal fracture energy of a bond times the diameter and thickness of the specimen (J).
     pub split_energy_j: f64,
 }
@@ -111,7 +110,6 @@ mod tests {
             discs: 1000,
             escaped: 0,
             finite: true,
-            specimen_diameter_m: 0.03,
             split_energy_j: 0.0132,
         }
     }

@@ -347,7 +347,6 @@ impl Simulation {
             discs: self.positions().len(),
             escaped,
             finite,
-            specimen_diameter_m: spec.diameter_m,
             split_energy_j: self.params.fracture.gn_j_per_m2
                 * spec.diameter_m
                 * spec.specimen_thickness_m(),
